@@ -1,0 +1,1 @@
+"""The ``bendpath`` offline command."""

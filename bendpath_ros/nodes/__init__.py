@@ -1,0 +1,1 @@
+"""rclpy nodes: adapters that convert messages and call :mod:`bendpath_ros.core`."""

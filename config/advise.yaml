@@ -1,0 +1,2 @@
+advise:
+  ros__parameters: {}

@@ -1,0 +1,2 @@
+perceive:
+  ros__parameters: {}
