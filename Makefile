@@ -18,7 +18,9 @@ export PIP_DISABLE_PIP_VERSION_CHECK := 1
 all: test
 
 $(DEPS_STAMP): requirements.txt requirements-test.txt
-	@if [ ! -x $(PY) ]; then echo "creating $(VENV)"; $(PYTHON) -m venv $(VENV); fi
+	@if [ ! -x $(PY) ]; then echo "creating $(VENV)"; $(PYTHON) -m venv $(VENV) && \
+		echo 'export AMENT_PREFIX_PATH="$$VIRTUAL_ENV$${AMENT_PREFIX_PATH:+:$$AMENT_PREFIX_PATH}"' \
+		>> $(VENV)/bin/activate; fi
 	flock $(VENV)/.lock $(PY) -m pip install -q -r requirements.txt -r requirements-test.txt
 	@rm -f $(PKG_STAMP)
 	@touch $@

@@ -18,7 +18,8 @@ def generate_launch_description():
     namespace = LaunchConfiguration('namespace')
     image = LaunchConfiguration('image')
     return LaunchDescription([
-        DeclareLaunchArgument('namespace', default_value='', description='namespace of both nodes'),
+        DeclareLaunchArgument('namespace', default_value='',
+                              description='namespace of both nodes'),
         DeclareLaunchArgument('image', default_value='image', description='camera image topic'),
         Node(package='bendpath_ros', executable='perceive', name='perceive',
              namespace=namespace, output='screen',
