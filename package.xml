@@ -26,8 +26,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
+  <!-- rosbags and mcap (bendpath bag ...) have no rosdep keys: pip install rosbags mcap -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>ament_index_python</test_depend>
