@@ -1,0 +1,139 @@
+"""Colour consistency inside the geometric road region (beyond the forest-road paper).
+
+After Alvarez and Lopez, "Road detection based on illuminant invariance" (IEEE T-ITS
+2011): in log-chromaticity ``(log(R/G), log(B/G))`` a shadow mostly shifts intensity, not
+chromaticity, so a track in sun and shade stays one cluster.  Their single invariant
+direction needs a calibrated camera; without calibration we keep both log-chromaticity
+axes and model the road by a Gaussian fitted to a seed region (the bottom centre of the
+image, intersected with the geometric road when there is one), with a robust mean (the
+median) and one re-fit on the seed pixels within the threshold.  Pixels within the
+Mahalanobis threshold that are connected to the seed form the colour road.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ColourConfig:
+    """Parameters of the log-chromaticity road model."""
+
+    seed_box: tuple[float, float, float, float] = field(default=(0.38, 0.62, 0.62, 0.80),
+                                                         metadata={
+        'description': 'seed region (x0, x1, y0, y1) as fractions of width / height; above '
+                       'the bottom rows, where vehicle hoods are'})
+    threshold: float = field(default=4.0, metadata={
+        'description': 'squared Mahalanobis distance of a road pixel', 'range': (0.1, 100.0)})
+    min_sigma: float = field(default=0.032, metadata={
+        'description': 'noise floor of the log-chromaticity model (added to the covariance '
+                       'as min_sigma**2 * I); JPEG and sensor noise set it, not the road',
+        'range': (1e-4, 1.0)})
+    blur: int = field(default=5, metadata={
+        'description': 'Gaussian blur kernel before the colour model (odd, px)',
+        'range': (1, 31)})
+    min_seed_share: float = field(default=0.02, metadata={
+        'description': 'a component is road when it holds this share of the seed pixels',
+        'range': (0.0, 1.0)})
+    refit: bool = field(default=True, metadata={
+        'description': 're-fit the model once on the seed pixels within the threshold'})
+    close_px: int = field(default=7, metadata={
+        'description': 'closing kernel of the colour road (px at work size)',
+        'range': (1, 63)})
+
+
+@dataclass(frozen=True)
+class ColourRoad:
+    """The colour road.
+
+    Attributes
+    ----------
+    mask : (H, W) bool array
+    distance : (H, W) float32 array
+        Squared Mahalanobis distance to the road colour model.
+    confidence : float
+        0..1: the share of the seed region that is consistent with its own model.
+    """
+
+    mask: np.ndarray
+    distance: np.ndarray
+    confidence: float
+
+
+def log_chromaticity(image: np.ndarray) -> np.ndarray:
+    """(H, W, 3) BGR image -> (H, W, 2) float32 ``(log(R/G), log(B/G))``; +1 avoids log 0."""
+    f = image.astype(np.float32) + 1.0
+    return np.stack([np.log(f[..., 2] / f[..., 1]), np.log(f[..., 0] / f[..., 1])], axis=-1)
+
+
+def seed_mask(image_shape: tuple[int, int], config: ColourConfig | None = None) -> np.ndarray:
+    """Return the seed box of :class:`ColourConfig` as an (H, W) bool mask."""
+    cfg = config or ColourConfig()
+    h, w = image_shape
+    x0, x1, y0, y1 = cfg.seed_box
+    m = np.zeros((h, w), bool)
+    m[int(y0 * h):max(int(y1 * h), int(y0 * h) + 1), int(x0 * w):max(int(x1 * w),
+                                                                     int(x0 * w) + 1)] = True
+    return m
+
+
+def colour_road(image: np.ndarray, seed: np.ndarray, allowed: np.ndarray | None = None,
+                config: ColourConfig | None = None) -> ColourRoad:
+    """Grow the road from ``seed`` by log-chromaticity consistency.
+
+    Parameters
+    ----------
+    image : (H, W, 3) uint8 BGR
+        A grey image gives an empty, zero-confidence result (no chromaticity).
+    seed : (H, W) bool
+        Pixels that are road with high probability.
+    allowed : (H, W) bool, optional
+        Pixels the road may occupy (e.g. below the horizon).
+    config : ColourConfig, optional
+
+    Returns
+    -------
+    ColourRoad
+    """
+    cfg = config or ColourConfig()
+    h, w = seed.shape
+    empty = ColourRoad(np.zeros((h, w), bool), np.full((h, w), np.inf, np.float32), 0.0)
+    if image.ndim != 3 or image.shape[2] != 3 or seed.sum() < 8:
+        return empty
+    k = int(cfg.blur) | 1
+    img = cv2.GaussianBlur(image, (k, k), 0) if k > 1 else image
+    feat = log_chromaticity(img)
+    sample = feat[seed]
+    if np.ptp(sample, axis=0).max() == 0 and np.ptp(feat.reshape(-1, 2), axis=0).max() == 0:
+        return empty
+    mu = np.median(sample, axis=0)
+    d2 = None
+    for _ in range(1 + int(cfg.refit)):
+        cov = np.cov((sample - mu).T) + np.eye(2) * cfg.min_sigma ** 2
+        inv = np.linalg.inv(cov)
+        diff = feat - mu
+        d2 = np.einsum('...i,ij,...j->...', diff, inv, diff).astype(np.float32)
+        inlier = d2[seed] < cfg.threshold
+        if inlier.sum() < 8:
+            break
+        sample = feat[seed][inlier]
+        mu = sample.mean(axis=0)
+    m = (d2 < cfg.threshold).astype(np.uint8)
+    if allowed is not None:
+        m &= allowed.astype(np.uint8)
+    m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    n, lab = cv2.connectedComponents(m)
+    counts = np.bincount(lab[seed], minlength=n)
+    counts[0] = 0
+    keep = counts > cfg.min_seed_share * seed.sum()
+    m = keep[lab].astype(np.uint8)
+    c = int(cfg.close_px)
+    if c > 1:
+        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((c, c), np.uint8))
+    if allowed is not None:
+        m &= allowed.astype(np.uint8)
+    conf = float(np.mean(d2[seed] < cfg.threshold))
+    return ColourRoad(m.astype(bool), d2, conf)

@@ -1,0 +1,249 @@
+"""The forest-road pipeline: image in, :class:`SceneUnderstanding` out.
+
+Stages (forest-road paper, Sec. 3, plus the training-free cues marked "beyond"):
+
+1. segments (shared core, :func:`~bendpath_ros.core.lines.detect_segments`, Eq. 1);
+2. P1: the road's vanishing point (beyond, :mod:`.road_vp`) or the Manhattan MVP of
+   :func:`~bendpath_ros.core.vanishing.estimate_vanishing_points` (Eq. 2, the paper);
+   the horizon is the row of P1 clamped to ``horizon_band``;
+3. trunk texture projections and clusters (Eq. 3-6, :mod:`.trunks`);
+4. contour layout lines Psi^1, Psi^2 (Eq. 7-11, :mod:`.contour`);
+5. evidence lines (Eq. 12-15, :mod:`.evidence`);
+6. road surfaces S^j and their union (Eq. 16, :mod:`.road`);
+7. colour consistency (beyond, :mod:`.colour`): the road colour model is seeded where the
+   geometric road and the bottom-centre seed box overlap and grown below the horizon;
+   the final road is the colour road restricted to the geometric corridor (the geometric
+   road dilated by ``corridor_px``) when the geometry is confident, else the colour road.
+
+Everything runs on a copy downscaled to ``work_width`` pixels; the label mask is scaled
+back with nearest-neighbour interpolation and polygons with the scale factor.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from bendpath_ros.core.forest.colour import ColourConfig, colour_road, seed_mask
+from bendpath_ros.core.forest.contour import ContourConfig, contour_lines
+from bendpath_ros.core.forest.evidence import EvidenceConfig, find_evidence
+from bendpath_ros.core.forest.road import (
+    HORIZONTAL_P2,
+    RoadConfig,
+    label_mask,
+    rasterise,
+    surface_polygons,
+    wedge_polygon,
+)
+from bendpath_ros.core.forest.road_vp import RoadVPConfig, road_vanishing_point
+from bendpath_ros.core.forest.trunks import TrunkConfig, find_trunk_pairs
+from bendpath_ros.core.lines import LineConfig, detect_segments
+from bendpath_ros.core.types import Label, SceneUnderstanding, Surface, VanishingPoints
+from bendpath_ros.core.vanishing import VanishingConfig, estimate_vanishing_points
+
+
+@dataclass(frozen=True)
+class ForestConfig:
+    """Configuration of the forest-road pipeline (aggregates the per-stage configs)."""
+
+    work_width: int = field(default=256, metadata={
+        'description': 'width of the downscaled working image (px)', 'range': (32, 4096)})
+    vp_source: str = field(default='road', metadata={
+        'description': "P1: 'road' (texture vote, beyond the paper) or 'manhattan' (MVP)"})
+    use_colour: bool = field(default=True, metadata={
+        'description': 'grow the road by log-chromaticity consistency (beyond the paper)'})
+    use_geometry: bool = field(default=False, metadata={
+        'description': 'restrict the colour road to the geometric corridor when confident'})
+    horizon_band: tuple[float, float] = field(default=(0.25, 0.5), metadata={
+        'description': 'the horizon (row of P1) is clamped to this band of the height'})
+    corridor_px: int = field(default=9, metadata={
+        'description': 'dilation of the geometric road into the colour corridor (work px)',
+        'range': (0, 255)})
+    min_geometry_confidence: float = field(default=0.3, metadata={
+        'description': 'geometric road confidence needed to constrain the colour road',
+        'range': (0.0, 1.0)})
+    lines: LineConfig = field(default_factory=lambda: LineConfig(max_side=320), metadata={
+        'description': 'segment detection (shared core)'})
+    vanishing: VanishingConfig = field(default_factory=VanishingConfig, metadata={
+        'description': 'Manhattan vanishing points (shared core), for vp_source=manhattan'})
+    road_vp: RoadVPConfig = field(default_factory=RoadVPConfig, metadata={
+        'description': 'road vanishing point vote'})
+    trunks: TrunkConfig = field(default_factory=TrunkConfig, metadata={
+        'description': 'trunk texture projections (Eq. 3-6)'})
+    contour: ContourConfig = field(default_factory=ContourConfig, metadata={
+        'description': 'contour layout lines (Eq. 7-11)'})
+    evidence: EvidenceConfig = field(default_factory=EvidenceConfig, metadata={
+        'description': 'evidence lines (Eq. 12-15)'})
+    road: RoadConfig = field(default_factory=RoadConfig, metadata={
+        'description': 'road surfaces (Eq. 16)'})
+    colour: ColourConfig = field(default_factory=ColourConfig, metadata={
+        'description': 'log-chromaticity road model'})
+
+    def __post_init__(self) -> None:
+        if self.vp_source not in ('road', 'manhattan'):
+            raise ValueError(f"vp_source must be 'road' or 'manhattan', not {self.vp_source!r}")
+        lo, hi = self.horizon_band
+        if not 0.0 <= lo <= hi <= 1.0:
+            raise ValueError(f'horizon_band must satisfy 0 <= lo <= hi <= 1, got '
+                             f'{self.horizon_band}')
+
+
+def _as_bgr_uint8(image: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Validate an image and return (BGR uint8 copy, has_colour); raise ValueError."""
+    img = np.asarray(image)
+    if img.ndim == 3 and img.shape[2] == 1:
+        img = img[:, :, 0]
+    if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] not in (3, 4)):
+        raise ValueError(f'expected an HxW, HxWx3 or HxWx4 image, got shape {img.shape}')
+    if img.shape[0] < 1 or img.shape[1] < 1:
+        raise ValueError(f'expected a non-empty image, got shape {img.shape}')
+    if img.dtype != np.uint8:
+        f = np.nan_to_num(img.astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
+        hi = float(f.max()) if f.size else 0.0
+        img = (f * (255.0 / hi)).clip(0, 255).astype(np.uint8) if hi > 0 else f.astype(
+            np.uint8)
+    if img.ndim == 2:
+        return cv2.cvtColor(img, cv2.COLOR_GRAY2BGR), False
+    if img.shape[2] == 4:
+        img = cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
+    return np.ascontiguousarray(img), True
+
+
+def _manhattan_p1(segments: np.ndarray, shape: tuple[int, int],
+                  config: VanishingConfig) -> tuple[np.ndarray, float, VanishingPoints]:
+    vps = estimate_vanishing_points(segments, shape, config)
+    mvp = np.asarray(vps.mvp, float)
+    if abs(mvp[2]) > 1e-9:
+        p = mvp[:2] / mvp[2]
+        if np.all(np.isfinite(p)):
+            return p, float(vps.confidence), vps
+    return np.array([shape[1] / 2.0, shape[0] / 2.0]), 0.0, vps
+
+
+def _largest_contour(mask: np.ndarray) -> np.ndarray:
+    contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL,
+                                   cv2.CHAIN_APPROX_SIMPLE)
+    if not contours:
+        return np.zeros((0, 2))
+    c = max(contours, key=cv2.contourArea)
+    return c.reshape(-1, 2).astype(float)
+
+
+def understand_forest(image: np.ndarray, config: ForestConfig | None = None
+                      ) -> SceneUnderstanding:
+    """Understand a forest road in one image (forest-road paper, Sec. 3, + cues).
+
+    Parameters
+    ----------
+    image : (H, W) grey or (H, W, 3) BGR array, uint8 or uint16
+    config : ForestConfig, optional
+
+    Returns
+    -------
+    SceneUnderstanding
+        ``method='forest'``; ``mask`` (H, W) uint8 with 1 road, 3 / 4 sides, 5 overhead;
+        one ``'road'`` surface (the outline of the largest road region, full-resolution
+        pixels); ``confidence`` 0 when nothing supports a road.  ``details`` holds the
+        intermediate results at work resolution (``scale`` maps them back):
+        ``p1``, ``trunk_pairs``, ``contour``, ``evidence``, ``surfaces_sj``,
+        ``geometric_road``, ``colour_road``, ``horizon_y``, ``geometry_confidence``,
+        ``colour_confidence``.
+
+    Raises
+    ------
+    ValueError
+        When ``image`` is not an image array.
+    """
+    cfg = config or ForestConfig()
+    t0 = time.perf_counter()
+    timings: dict[str, float] = {}
+
+    def tick(name: str, t: list[float] = [t0]) -> None:  # noqa: B006 - a local clock
+        now = time.perf_counter()
+        timings[name] = (now - t[0]) * 1000.0
+        t[0] = now
+
+    bgr, has_colour = _as_bgr_uint8(image)
+    big_h, big_w = bgr.shape[:2]
+    scale = min(1.0, cfg.work_width / big_w)
+    w = max(8, int(round(big_w * scale)))
+    h = max(8, int(round(big_h * scale)))
+    sx, sy = big_w / w, big_h / h
+    small = cv2.resize(bgr, (w, h), interpolation=cv2.INTER_AREA)
+    tick('resize')
+
+    segments_full = detect_segments(bgr, cfg.lines)
+    seg = segments_full / np.array([sx, sy, sx, sy]) if len(segments_full) else np.zeros(
+        (0, 4))
+    tick('segments')
+
+    vanishing = None
+    if cfg.vp_source == 'road':
+        rvp = road_vanishing_point(seg, (h, w), cfg.road_vp)
+        p1, p1_conf = rvp.point, rvp.confidence
+    else:
+        p1, p1_conf, vanishing = _manhattan_p1(seg, (h, w), cfg.vanishing)
+    lo, hi = cfg.horizon_band
+    p1 = np.array([np.clip(p1[0], 0.0, w - 1.0), np.clip(p1[1], lo * h, hi * h)])
+    horizon_y = float(p1[1])
+    tick('vanishing')
+
+    trunks = find_trunk_pairs(seg, float(p1[0]), float(w), cfg.trunks)
+    contour = contour_lines(seg, trunks, p1, (h, w), cfg.contour)
+    evidence = find_evidence(seg, contour, float(w), cfg.evidence)
+    sj = surface_polygons(seg, evidence, contour, HORIZONTAL_P2, cfg.road)
+    geo = rasterise(sj, (h, w))
+    if cfg.road.fill_wedge:
+        geo |= rasterise(wedge_polygon(contour)[None], (h, w))
+    geo[:int(np.ceil(horizon_y))] = False
+    tick('geometry')
+
+    n_trunk_sides = int(contour.from_trunks.sum())
+    n_evidence = np.array([np.sum(evidence.side == 1), np.sum(evidence.side == 2)])
+    geo_conf = float(p1_conf * (0.5 * n_trunk_sides / 2.0 + 0.5 * np.mean(
+        np.minimum(n_evidence / 3.0, 1.0))))
+
+    seed = seed_mask((h, w), cfg.colour)
+    col = None
+    if cfg.use_colour and has_colour:
+        allowed = np.zeros((h, w), bool)
+        allowed[int(np.ceil(horizon_y)):] = True
+        col = colour_road(small, seed, allowed, cfg.colour)
+    tick('colour')
+
+    if col is not None and col.confidence > 0 and col.mask.any():
+        road = col.mask
+        if cfg.use_geometry and geo_conf >= cfg.min_geometry_confidence and geo.any():
+            k = 2 * int(cfg.corridor_px) + 1
+            corridor = cv2.dilate(geo.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
+            road = road & corridor
+        confidence = float(np.clip(0.5 * col.confidence + 0.5 * max(geo_conf, p1_conf) * (
+            1.0 if road.any() else 0.0), 0.0, 1.0)) if road.any() else 0.0
+    else:
+        road = geo
+        confidence = geo_conf if road.any() else 0.0
+
+    labels = label_mask(road, contour)
+    mask = cv2.resize(labels, (big_w, big_h), interpolation=cv2.INTER_NEAREST)
+    outline = _largest_contour(road) * np.array([sx, sy])
+    surfaces = ()
+    if len(outline) >= 3:
+        surfaces = (Surface(kind='road', label=Label.PATH_FLOOR, polygon=outline,
+                            support=float(road.sum() * sx * sy), confidence=confidence),)
+    tick('labels')
+    details = {
+        'scale': (sx, sy), 'work_shape': (h, w), 'p1': p1, 'p1_confidence': p1_conf,
+        'horizon_y': horizon_y, 'trunk_pairs': trunks, 'contour': contour,
+        'evidence': evidence, 'surfaces_sj': sj, 'geometric_road': geo,
+        'colour_road': None if col is None else col.mask,
+        'geometry_confidence': geo_conf,
+        'colour_confidence': 0.0 if col is None else col.confidence,
+        'road_fraction': float(road.mean()),
+    }
+    return SceneUnderstanding(method='forest', image_shape=(big_h, big_w), mask=mask,
+                              surfaces=surfaces, confidence=confidence,
+                              segments=segments_full, vanishing=vanishing,
+                              timings_ms=timings, details=details)
