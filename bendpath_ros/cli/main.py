@@ -16,7 +16,9 @@ from collections.abc import Sequence
 from bendpath_ros import __version__
 
 #: Subcommand name -> (module under bendpath_ros.cli, one-line help).
-COMMANDS: dict[str, tuple[str, str]] = {}
+COMMANDS: dict[str, tuple[str, str]] = {
+    'vp': ('vp', 'layout vanishing points of images as JSON (no intrinsics)'),
+}
 
 DESCRIPTION = """\
 Monocular, training-free path understanding for field robots, offline.

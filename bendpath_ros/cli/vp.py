@@ -1,0 +1,97 @@
+"""``bendpath vp``: layout vanishing points of images, written as JSON (design.md)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from bendpath_ros.core.lines import LineConfig, detect_segments
+from bendpath_ros.core.vanishing import VanishingConfig, estimate_vanishing_points
+
+#: File name suffixes read as images when a folder is given.
+IMAGE_SUFFIXES = ('.png', '.jpg', '.jpeg', '.bmp', '.tif', '.tiff', '.pgm', '.ppm', '.webp')
+
+DESCRIPTION = """\
+Estimate the layout vanishing points LVP = [MVP; VP2; VP3] of each image without camera
+intrinsics and write {"<stem>": {"vps": [[x, y, w], ...], "mvp": [x, y, w], "vp2": [...],
+"vp3": [...]}} to --json: homogeneous pixel coordinates, origin top-left, y down, w = 0
+for a point at infinity; "vps" lists every vanishing point found, the three Manhattan ones
+first.  A bad input is reported on stderr, the others are still processed, and the exit
+status is then 1.
+"""
+
+
+def register(subparsers, name: str = 'vp', summary: str = '') -> None:
+    """Add the ``vp`` subcommand to ``subparsers``."""
+    p = subparsers.add_parser(name, help=summary, description=DESCRIPTION,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('inputs', nargs='+', metavar='INPUT', help='image files or folders')
+    p.add_argument('--json', required=True, metavar='FILE', help='output JSON file')
+    p.add_argument('--max-side', type=int, default=LineConfig.max_side,
+                   help='downscale so that max(H, W) <= this before line detection '
+                        '(default %(default)s)')
+    p.add_argument('--lambda-l', type=float, default=LineConfig.lambda_l,
+                   help='fraction of line segments kept, longest first (default %(default)s)')
+    p.set_defaults(func=run)
+
+
+def list_images(inputs) -> list[Path]:
+    """Expand files and folders (non-recursive, sorted) into a list of image paths."""
+    out: list[Path] = []
+    for item in inputs:
+        path = Path(item)
+        if path.is_dir():
+            out.extend(sorted(p for p in path.iterdir()
+                              if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES))
+        else:
+            out.append(path)
+    return out
+
+
+def read_image(path: Path) -> np.ndarray:
+    """Read an image file keeping its bit depth; raise ValueError naming the file."""
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if path.is_file() else None
+    if img is None or img.size == 0:
+        raise ValueError(f'{path}: not a readable image')
+    return img
+
+
+def _point(p: np.ndarray) -> list[float]:
+    return [float(v) for v in np.asarray(p, dtype=np.float64).reshape(3)]
+
+
+def run(args) -> int:
+    """Run ``bendpath vp``; return 0 when every input was processed."""
+    try:
+        line_cfg = LineConfig(max_side=args.max_side, lambda_l=args.lambda_l)
+    except ValueError as exc:
+        print(f'bendpath vp: {exc}', file=sys.stderr)
+        return 2
+    vp_cfg = VanishingConfig()
+    result: dict[str, dict] = {}
+    status = 0
+    for path in list_images(args.inputs):
+        try:
+            img = read_image(path)
+            seg = detect_segments(img, line_cfg)
+            vp = estimate_vanishing_points(seg, img.shape, vp_cfg)
+        except ValueError as exc:
+            print(f'bendpath vp: {exc}', file=sys.stderr)
+            status = 1
+            continue
+        if path.stem in result:
+            print(f'bendpath vp: {path}: stem {path.stem!r} seen before, overwritten',
+                  file=sys.stderr)
+        result[path.stem] = {'vps': [_point(v) for v in vp.vps], 'mvp': _point(vp.mvp),
+                             'vp2': _point(vp.vp2), 'vp3': _point(vp.vp3)}
+    try:
+        Path(args.json).write_text(json.dumps(result, indent=1) + '\n')
+    except OSError as exc:
+        print(f'bendpath vp: cannot write {args.json}: {exc}', file=sys.stderr)
+        return 1
+    return status

@@ -1,0 +1,169 @@
+"""One perception stream: pipeline configuration plus the temporal state between frames.
+
+The live ``perceive`` node and offline ``bendpath bag process`` both feed frames through a
+:class:`PerceptionSession`, so they produce the same numbers from the same images and
+stamps.  The per-frame work is :func:`bendpath_ros.core.pipeline.understand`; the session
+adds what needs time:
+
+- **slope smoothing**: the published slope is an exponential moving average of the
+  per-frame dominant slope G (Eq. 33) with time constant ``smoothing_tau`` seconds,
+  ``alpha = 1 - exp(-dt / tau)`` so that the result does not depend on the frame rate
+  (``tau = 0`` turns it off).  Only frames with a finite slope and a confidence of at
+  least ``min_confidence`` update it; a gap longer than ``hold_time`` restarts it.
+- **hold**: a frame without slope evidence publishes the last smoothed slope for at
+  most ``hold_time`` seconds, its confidence fading linearly to 0 over that time; after
+  that the slope is NaN with confidence 0, which the advisor treats as "perception
+  failed" (brake to a safe speed).  One bad frame therefore does not brake the robot.
+
+Stamps go backwards when a bag loops: the state is then reset.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bendpath_ros.core.types import SceneUnderstanding
+
+
+def _meta(description: str, lo: float | None = None, hi: float | None = None) -> dict:
+    out: dict = {'description': description}
+    if lo is not None:
+        out['range'] = (lo, hi)
+    return out
+
+
+@dataclass(frozen=True)
+class SessionConfig:
+    """Temporal parameters of a :class:`PerceptionSession`."""
+
+    method: str = field(default='auto', metadata=_meta(
+        "pipeline method: 'bending', 'forest' or 'auto'"))
+    smoothing_tau: float = field(default=0.3, metadata=_meta(
+        'time constant of the slope moving average, s (0 = no smoothing)', 0.0, 10.0))
+    hold_time: float = field(default=0.5, metadata=_meta(
+        'keep the last slope this long when a frame has no evidence, s', 0.0, 10.0))
+    min_confidence: float = field(default=0.2, metadata=_meta(
+        'frames with a lower slope confidence do not update the smoothed slope', 0.0, 1.0))
+
+    def __post_init__(self) -> None:
+        if self.method not in ('bending', 'forest', 'auto'):
+            raise ValueError(f"method={self.method!r} is not 'bending', 'forest' or 'auto'")
+        for name in ('smoothing_tau', 'hold_time', 'min_confidence'):
+            value = getattr(self, name)
+            lo, hi = self.__dataclass_fields__[name].metadata['range']
+            if not isinstance(value, (int, float)) or not lo <= value <= hi:
+                raise ValueError(f'{name}={value!r} is outside [{lo}, {hi}]')
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """The session's output for one frame.
+
+    Attributes
+    ----------
+    stamp : float
+        Frame time, s (the input stamp).
+    scene : SceneUnderstanding
+        The pipeline's per-frame result (mask, surfaces, raw slope ...).
+    slope_rad : float
+        Smoothed (or held) dominant slope G, rad, positive uphill; NaN = no evidence.
+    confidence : float
+        0..1 confidence of ``slope_rad``.
+    processing_ms : float
+        Wall time of the pipeline call, ms.
+    """
+
+    stamp: float
+    scene: SceneUnderstanding
+    slope_rad: float
+    confidence: float
+    processing_ms: float
+
+
+def _default_understand() -> Callable:
+    from bendpath_ros.core.pipeline import understand
+    return understand
+
+
+class PerceptionSession:
+    """Turn a stream of ``(image, stamp)`` into :class:`FrameResult` s.
+
+    Parameters
+    ----------
+    pipeline_config : PipelineConfig or None
+        Passed to ``understand`` unchanged (None = the pipeline's defaults).
+    config : SessionConfig
+    understand : callable, optional
+        ``understand(image, method=..., config=...) -> SceneUnderstanding``; defaults to
+        :func:`bendpath_ros.core.pipeline.understand`.
+    """
+
+    def __init__(self, pipeline_config=None, config: SessionConfig | None = None,
+                 understand: Callable | None = None) -> None:
+        self.pipeline_config = pipeline_config
+        self.config = config or SessionConfig()
+        self._understand = understand or _default_understand()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the temporal state (smoothed slope and last stamp)."""
+        self._slope = math.nan
+        self._confidence = 0.0
+        self._last_valid_t: float | None = None
+        self._last_t: float | None = None
+
+    def process(self, image: np.ndarray, stamp: float) -> FrameResult:
+        """Run the pipeline on one frame and update the temporal state.
+
+        Parameters
+        ----------
+        image : (H, W) or (H, W, 3) uint8 / uint16 array
+            Grey or BGR, as :func:`~bendpath_ros.core.pipeline.understand` takes.
+        stamp : float
+            Frame time, s.
+        """
+        if not math.isfinite(stamp):
+            raise ValueError(f'stamp must be finite, got {stamp}')
+        start = time.perf_counter()
+        scene = self._understand(image, method=self.config.method,
+                                 config=self.pipeline_config)
+        processing_ms = (time.perf_counter() - start) * 1e3
+        slope, confidence = self.update(stamp, scene.slope_rad, scene.confidence)
+        return FrameResult(stamp, scene, slope, confidence, processing_ms)
+
+    def update(self, stamp: float, slope: float | None,
+               confidence: float) -> tuple[float, float]:
+        """Fold one per-frame slope into the smoothed slope; return ``(slope, confidence)``.
+
+        This is the temporal part of :meth:`process`, usable on its own.
+        """
+        cfg = self.config
+        if self._last_t is not None and stamp < self._last_t:
+            self.reset()
+        self._last_t = stamp
+        value = math.nan if slope is None else float(slope)
+        conf = float(confidence) if confidence is not None and math.isfinite(confidence) \
+            else 0.0
+        if math.isfinite(value) and conf >= cfg.min_confidence:
+            fresh = self._last_valid_t is None or \
+                stamp - self._last_valid_t > cfg.hold_time or not math.isfinite(self._slope)
+            if fresh or cfg.smoothing_tau == 0:
+                self._slope, self._confidence = value, conf
+            else:
+                alpha = 1.0 - math.exp(-(stamp - self._last_valid_t) / cfg.smoothing_tau)
+                self._slope += alpha * (value - self._slope)
+                self._confidence += alpha * (conf - self._confidence)
+            self._last_valid_t = stamp
+            return self._slope, self._confidence
+        if self._last_valid_t is None:
+            return math.nan, 0.0
+        age = stamp - self._last_valid_t
+        if age > cfg.hold_time or not math.isfinite(self._slope):
+            return math.nan, 0.0
+        fade = 1.0 - age / cfg.hold_time if cfg.hold_time > 0 else 0.0
+        return self._slope, self._confidence * fade

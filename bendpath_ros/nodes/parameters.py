@@ -1,0 +1,229 @@
+"""ROS parameters generated from configuration dataclasses, and the YAML files from them.
+
+Config dataclasses follow the project convention: every field has
+``metadata={'description': ..., 'range': (lo, hi)}`` (range optional for non-numeric
+fields), nested dataclasses group stages.  :func:`flatten` turns an instance into
+:class:`ParamSpec` s named ``<prefix>.<field>[.<subfield>...]``; the node declares each
+with a ParameterDescriptor (type, description, range), so a value of the wrong type or
+outside the range is refused by rclpy itself with its reason, and :func:`rebuild`
+re-creates the dataclass from new values so the dataclass' own validation
+(``__post_init__``) can refuse the rest.  :func:`render_yaml` writes ``config/*.yaml``
+from the same specs, and a test checks the committed files are in sync.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One ROS parameter: name, default, description, optional range and ROS type."""
+
+    name: str
+    default: Any
+    description: str
+    range: tuple[float, float] | None
+    type: int
+
+
+def _ros_type(annotation: Any, value: Any) -> int:
+    text = str(annotation).replace(' ', '')
+    if isinstance(value, bool) or text == 'bool':
+        return ParameterType.PARAMETER_BOOL
+    if text == 'int' or (isinstance(value, int) and text not in ('float',)):
+        return ParameterType.PARAMETER_INTEGER
+    if text == 'float' or isinstance(value, float):
+        return ParameterType.PARAMETER_DOUBLE
+    if isinstance(value, str):
+        return ParameterType.PARAMETER_STRING
+    if isinstance(value, (tuple, list)):
+        if all(isinstance(v, bool) for v in value) and value:
+            return ParameterType.PARAMETER_BOOL_ARRAY
+        if 'int' in text and 'float' not in text:
+            return ParameterType.PARAMETER_INTEGER_ARRAY
+        if all(isinstance(v, str) for v in value) and value:
+            return ParameterType.PARAMETER_STRING_ARRAY
+        return ParameterType.PARAMETER_DOUBLE_ARRAY
+    raise TypeError(f'no ROS parameter type for {annotation} = {value!r}')
+
+
+def flatten(config: Any, prefix: str = '') -> list[ParamSpec]:
+    """Return the parameters of a (possibly nested) config dataclass instance.
+
+    Nested dataclass fields become name prefixes: ``prefix.stage.field``.
+    """
+    specs: list[ParamSpec] = []
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        name = f'{prefix}.{f.name}' if prefix else f.name
+        if dataclasses.is_dataclass(value):
+            specs.extend(flatten(value, name))
+            continue
+        if value is None:  # ROS parameters have no None: optional fields stay at None
+            continue
+        meta = f.metadata or {}
+        rng = meta.get('range')
+        specs.append(ParamSpec(name, list(value) if isinstance(value, tuple) else value,
+                               str(meta.get('description', f.name)),
+                               tuple(rng) if rng is not None else None,
+                               _ros_type(f.type, value)))
+    return specs
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """Return the ParameterDescriptor (type, description, range) of a spec."""
+    desc = ParameterDescriptor(name=spec.name, type=spec.type, description=spec.description)
+    if spec.range is not None:
+        lo, hi = spec.range
+        if spec.type in (ParameterType.PARAMETER_INTEGER,
+                         ParameterType.PARAMETER_INTEGER_ARRAY):
+            desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+        elif spec.type in (ParameterType.PARAMETER_DOUBLE,
+                           ParameterType.PARAMETER_DOUBLE_ARRAY):
+            desc.floating_point_range = [
+                FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+        desc.additional_constraints = f'range [{lo}, {hi}]'
+    return desc
+
+
+def rebuild(config: Any, values: Mapping[str, Any], prefix: str = '') -> Any:
+    """Return a copy of ``config`` with the parameters in ``values`` replaced.
+
+    ``values`` maps full parameter names (as :func:`flatten` makes them) to new values;
+    names not under ``prefix`` are ignored.  Raises whatever the dataclass validation
+    raises (``ValueError`` / ``TypeError``) for an invalid combination.
+    """
+    changes: dict[str, Any] = {}
+    for f in dataclasses.fields(config):
+        name = f'{prefix}.{f.name}' if prefix else f.name
+        current = getattr(config, f.name)
+        if dataclasses.is_dataclass(current):
+            if any(k.startswith(name + '.') for k in values):
+                changes[f.name] = rebuild(current, values, name)
+        elif name in values:
+            new = values[name]
+            if isinstance(current, tuple):
+                new = tuple(new)
+            elif isinstance(current, float) and isinstance(new, int) \
+                    and not isinstance(new, bool):
+                new = float(new)
+            changes[f.name] = new
+    return dataclasses.replace(config, **changes) if changes else config
+
+
+def _yaml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else ('.inf' if value > 0 else '-.inf')
+    if isinstance(value, str):
+        return "'" + value.replace("'", "''") + "'"
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(_yaml_value(v) for v in value) + ']'
+    return str(value)
+
+
+def render_yaml(specs: Iterable[ParamSpec], header: str) -> str:
+    """Render a ROS 2 parameter file for ``specs`` with one comment line per parameter.
+
+    The file applies to any node name (``/**``), so it works under namespaces and
+    renames; dotted names become nested maps, as rcl's YAML parser expects.
+    """
+    lines = [f'# {line}' if line else '#' for line in header.splitlines()]
+    lines += ['/**:', '  ros__parameters:']
+    opened: list[str] = []
+    for spec in specs:
+        *groups, leaf = spec.name.split('.')
+        common = 0
+        while common < min(len(groups), len(opened)) and groups[common] == opened[common]:
+            common += 1
+        opened = opened[:common]
+        for group in groups[common:]:
+            lines.append('    ' + '  ' * len(opened) + f'{group}:')
+            opened.append(group)
+        indent = '    ' + '  ' * len(opened)
+        rng = f' [{spec.range[0]}, {spec.range[1]}]' if spec.range is not None else ''
+        lines.append(f'{indent}# {spec.description}{rng}')
+        lines.append(f'{indent}{leaf}: {_yaml_value(spec.default)}')
+    return '\n'.join(lines) + '\n'
+
+
+class ParameterBinding:
+    """Declare a node's parameters from config dataclasses and keep the configs current.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    groups : mapping of str to (prefix, config)
+        Each config dataclass instance with the name prefix of its parameters ('' = top
+        level).  Names must not collide across groups.
+    read_only : set of str
+        Parameters that cannot change at run time (e.g. QoS: set at start-up only).
+    on_change : callable
+        Called with ``{group: new config}`` of the groups a successful change touched.
+
+    Start-up values (``--params-file``, ``-p``) go through the same validation; an invalid
+    start-up configuration raises ``ValueError`` naming the parameter.
+    """
+
+    def __init__(self, node, groups: Mapping[str, tuple[str, Any]],
+                 read_only: Iterable[str] = (), on_change=None) -> None:
+        self._node = node
+        self._on_change = on_change
+        self.prefixes = {g: p for g, (p, _) in groups.items()}
+        self.configs = {g: c for g, (_, c) in groups.items()}
+        self.specs: dict[str, list[ParamSpec]] = {
+            g: flatten(c, p) for g, (p, c) in groups.items()}
+        read_only = set(read_only)
+        names = [s.name for specs in self.specs.values() for s in specs]
+        if len(names) != len(set(names)):
+            raise ValueError(f'parameter names collide: {sorted(names)}')
+        for specs in self.specs.values():
+            for spec in specs:
+                desc = descriptor(spec)
+                desc.read_only = spec.name in read_only
+                node.declare_parameter(spec.name, spec.default, desc)
+        current = {n: node.get_parameter(n).value for n in names}
+        for group in self.configs:
+            try:
+                self.configs[group] = rebuild(self.configs[group], current,
+                                              self.prefixes[group])
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f'invalid start-up parameters: {exc}') from None
+        node.add_on_set_parameters_callback(self._on_set)
+
+    def all_specs(self) -> list[ParamSpec]:
+        """Every parameter spec, in declaration order."""
+        return [s for specs in self.specs.values() for s in specs]
+
+    def _on_set(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+        values = {p.name: p.value for p in params}
+        changed = {}
+        for group, config in self.configs.items():
+            names = {s.name for s in self.specs[group]}
+            if not names & values.keys():
+                continue
+            try:
+                changed[group] = rebuild(config, values, self.prefixes[group])
+            except (TypeError, ValueError) as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        if self._on_change is not None and changed:
+            try:
+                self._on_change(changed)
+            except (TypeError, ValueError) as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        self.configs.update(changed)
+        return SetParametersResult(successful=True)
