@@ -18,6 +18,7 @@ from bendpath_ros import __version__
 #: Subcommand name -> (module under bendpath_ros.cli, one-line help).
 COMMANDS: dict[str, tuple[str, str]] = {
     'vp': ('vp', 'layout vanishing points of images as JSON (no intrinsics)'),
+    'bag': ('bag', 'rosbag2 / MCAP image bags: make, info, play, process (offline)'),
 }
 
 DESCRIPTION = """\

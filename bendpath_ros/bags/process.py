@@ -1,0 +1,364 @@
+"""``bendpath bag process``: perception and speed advice over a bag, offline.
+
+For every image message, in bag order, exactly what the live nodes do with it:
+
+1. decode it with :mod:`bendpath_ros.messages.image_codec` (the rclpy message is
+   deserialised with ``rclpy.serialization``, so the decoder sees the same object type as
+   in the node);
+2. :meth:`PerceptionSession.process(image, stamp) <bendpath_ros.core.session.
+   PerceptionSession.process>` with the perceive node's configuration;
+3. :func:`bendpath_ros.nodes.outputs.build_outputs` -> the perceive topics;
+4. :meth:`SpeedAdvisor.observe(stamp, slope, confidence) <bendpath_ros.core.advisor.
+   SpeedAdvisor.observe>` and the advise node's messages -> the advise topics.
+
+No ROS context is created and nothing goes over DDS; the outputs are serialised with
+``rclpy.serialization.serialize_message`` so that they are byte-identical to what the
+live nodes publish.  Each output message has the input's header and is logged at the
+input message's log time, so the output bag lines up with the input in Foxglove.  The
+result does not depend on the machine's speed: the live ``perceive`` node drops stale
+frames when it falls behind, ``bag process`` never does (it is the "every frame"
+reference), so both agree exactly whenever the live node dropped nothing.
+
+The advisor runs in advisory mode (a bag has no planner ``cmd_vel`` to filter).  Time is
+the image stamps, as in the live ``advise`` node; its timer ticks only matter after a
+timeout, which cannot happen between frames of a bag processed offline.
+
+The per-frame CSV has one row per input message (a malformed image gets a row with an
+``error`` and no outputs, as the live node skips it):
+
+``index, stamp_ns, slope_rad, confidence, raw_slope_rad, motion, advised_speed,
+healthy, reason, processing_ms, total_ms, stage timings (ms, one column per pipeline
+stage as named in SceneUnderstanding.timings_ms), error``
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from bendpath_ros.bags.reader import (
+    COMPRESSED_TYPE,
+    BagCorruptError,
+    BagError,
+    ImageBag,
+    header_stamp_ns,
+)
+from bendpath_ros.bags.writer import BagWriter
+
+#: Fixed leading CSV columns (stage timing columns and ``error`` follow).
+CSV_FIELDS = ('index', 'stamp_ns', 'slope_rad', 'confidence', 'raw_slope_rad', 'motion',
+              'advised_speed', 'healthy', 'reason', 'processing_ms', 'total_ms')
+
+
+@dataclass(frozen=True)
+class ProcessOptions:
+    """Options of :func:`process_bag`.
+
+    Attributes
+    ----------
+    topic : str, optional
+        Image topic when the bag has several.
+    perceive_params, advise_params : path, optional
+        ROS parameter files (the format of ``config/perceive.yaml``); the node defaults
+        are used for anything they do not set.
+    overlay : bool
+        Write ``bendpath/overlay`` too (if the perceive configuration enables it).
+    overwrite : bool
+        Replace an existing output bag.
+    csv_path : path, optional
+        Default ``OUT/frames.csv``.
+    perceive_overrides, advise_overrides : dict
+        Parameter values applied after the files (``{'pipeline.x': 1.0}``).
+    """
+
+    topic: str | None = None
+    perceive_params: Path | None = None
+    advise_params: Path | None = None
+    overlay: bool = True
+    overwrite: bool = False
+    csv_path: Path | None = None
+    perceive_overrides: dict = field(default_factory=dict)
+    advise_overrides: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class ProcessSummary:
+    """What :func:`process_bag` did."""
+
+    bag: Path
+    out: Path
+    csv: Path
+    frames: int
+    malformed: int
+    topics: dict
+    wall_s: float
+    bag_s: float
+
+    @property
+    def realtime_factor(self) -> float:
+        """Bag duration / processing wall time (> 1: faster than real time)."""
+        return self.bag_s / self.wall_s if self.wall_s > 0 else math.inf
+
+    def describe(self) -> str:
+        """Return a one-paragraph human summary."""
+        fps = self.frames / self.wall_s if self.wall_s > 0 else math.inf
+        topics = ', '.join(f'{t} ({n})' for t, n in sorted(self.topics.items()))
+        return (f'processed {self.frames} frame(s) of {self.bag} in {self.wall_s:.2f} s '
+                f'({fps:.1f} frames/s, x{self.realtime_factor:.2f} real time'
+                f'{f"; {self.malformed} malformed skipped" if self.malformed else ""})\n'
+                f'wrote {self.out}: {topics}\nwrote {self.csv}')
+
+
+# -- parameters ----------------------------------------------------------------------------
+def read_ros_params(path: str | Path | None, node_name: str) -> dict:
+    """Return the parameters a ROS 2 params file gives node ``node_name``, dotted names.
+
+    Sections apply in the order rcl applies them: ``/**`` (any node) first, then the
+    node's own name (``perceive`` or ``/perceive``); nested maps become dotted names.
+
+    Raises
+    ------
+    ValueError
+        The file is not a ROS 2 parameter file.
+    """
+    if path is None:
+        return {}
+    from ruamel.yaml import YAML
+    path = Path(path)
+    try:
+        data = YAML(typ='safe').load(path.read_text()) or {}
+    except Exception as err:  # noqa: BLE001 - any YAML problem is the file's problem
+        raise ValueError(f'{path}: not a YAML parameter file: {err}') from None
+    if not isinstance(data, dict):
+        raise ValueError(f'{path}: not a ROS 2 parameter file (top level is not a map)')
+    values: dict = {}
+
+    def walk(prefix: str, node: dict) -> None:
+        for key, value in node.items():
+            name = f'{prefix}.{key}' if prefix else str(key)
+            if isinstance(value, dict):
+                walk(name, value)
+            else:
+                values[name] = value
+    for section in ('/**', node_name, '/' + node_name):
+        params = (data.get(section) or {}).get('ros__parameters') if isinstance(
+            data.get(section), dict) else None
+        if params:
+            walk('', params)
+    return values
+
+
+def _perceive_configs(options: ProcessOptions) -> dict:
+    """Return the perceive node's config groups, from its defaults + file + overrides."""
+    from bendpath_ros.nodes.parameters import rebuild
+    from bendpath_ros.nodes.perceive import parameter_groups
+    values = read_ros_params(options.perceive_params, 'perceive')
+    values.update(options.perceive_overrides)
+    return {group: rebuild(config, values, prefix)
+            for group, (prefix, config) in parameter_groups().items()}
+
+
+def _advise_configs(options: ProcessOptions) -> dict:
+    """Return the advise node's config groups, from its defaults + file + overrides."""
+    from bendpath_ros.nodes.advise import parameter_groups
+    from bendpath_ros.nodes.parameters import rebuild
+    values = read_ros_params(options.advise_params, 'advise')
+    values.update(options.advise_overrides)
+    return {group: rebuild(config, values, prefix)
+            for group, (prefix, config) in parameter_groups().items()}
+
+
+def start_advisor(advisor_config, tick_rate: float):
+    """Return a SpeedAdvisor in the state the live ``advise`` node has at the first slope.
+
+    The node starts its advisor at ``t0 = 0`` and ticks it at ``tick_rate`` while it
+    waits for the first slope (discovery and start-up take longer than the timeout), so
+    when the first frame arrives it is in fail-safe at ``safe_speed``.  The same ticks are
+    replayed here on the same time base until the speed has settled; from then on the
+    state no longer depends on how long the node waited.
+    """
+    from bendpath_ros.core.advisor import SpeedAdvisor
+    advisor = SpeedAdvisor(advisor_config, t0=0.0)
+    cfg = advisor_config
+    k = 1
+    limit = 10_000  # 1000 s of ticks at 10 Hz: far beyond any sane settle time
+    while k < limit:
+        t = k / tick_rate
+        k += 1
+        if t <= cfg.timeout:
+            continue
+        before = advisor.speed
+        advisor.tick(t)
+        if advisor.speed == before and advisor.speed <= cfg.safe_speed:
+            break
+    return advisor
+
+
+def advice_messages(advice, header, node_config) -> dict:
+    """Return ``{topic: rclpy message}`` the ``advise`` node publishes for one slope.
+
+    Advisory mode, as ``AdviseNode._on_slope``: ``bendpath/motion`` (String) and
+    ``cmd_vel_advice`` with ``linear.x`` the proposed speed (Twist, or TwistStamped with
+    the slope's stamp and ``base_frame`` when ``twist_stamped``).
+    """
+    from geometry_msgs.msg import Twist, TwistStamped
+    from std_msgs.msg import String
+
+    from bendpath_ros.nodes.outputs import copy_header
+
+    twist = Twist()
+    twist.linear.x = float(advice.speed)
+    if node_config.twist_stamped:
+        stamped = TwistStamped(twist=twist, header=copy_header(header))
+        stamped.header.frame_id = node_config.base_frame
+        twist = stamped
+    return {'bendpath/motion': String(data=advice.motion), 'cmd_vel_advice': twist}
+
+
+# -- processing ----------------------------------------------------------------------------
+class _Csv:
+    """Per-frame CSV; stage columns are fixed by the first processed frame."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.stream = open(path, 'w', newline='')
+        self.writer = csv.writer(self.stream)
+        self.stages: list[str] | None = None
+        self.pending: list[dict] = []
+
+    def row(self, values: dict, stages: dict | None) -> None:
+        if self.stages is None:
+            if stages is None:
+                self.pending.append(values)  # header not known yet
+                return
+            self.stages = list(stages)
+            self.writer.writerow(list(CSV_FIELDS) + [f'{s}_ms' for s in self.stages]
+                                 + ['error'])
+            for early in self.pending:
+                self._write(early, {})
+            self.pending = []
+        self._write(values, stages or {})
+
+    def _write(self, values: dict, stages: dict) -> None:
+        self.writer.writerow([_fmt(values.get(k)) for k in CSV_FIELDS]
+                             + [_fmt(stages.get(s)) for s in self.stages]
+                             + [values.get('error', '')])
+
+    def close(self) -> None:
+        if self.stages is None:
+            self.stages = []
+            self.writer.writerow(list(CSV_FIELDS) + ['error'])
+            for early in self.pending:
+                self._write(early, {})
+        self.stream.close()
+
+
+def _fmt(value) -> str:
+    if value is None:
+        return ''
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        return '' if math.isnan(value) else repr(value)
+    return str(value)
+
+
+def process_bag(bag_path: str | Path, out: str | Path,
+                options: ProcessOptions | None = None) -> ProcessSummary:
+    """Process every image of ``bag_path``; write the output bag ``out`` and the CSV.
+
+    Raises
+    ------
+    BagError
+        Unusable input or output path (nothing written).
+    BagCorruptError
+        The input broke off: the output bag and CSV hold every frame before the damage
+        (the bag is closed properly and readable), then the error is re-raised.
+    ValueError
+        Invalid parameters.
+    """
+    from rclpy.serialization import deserialize_message
+
+    from bendpath_ros.core.session import PerceptionSession
+    from bendpath_ros.messages.image_codec import (
+        ImageDecodeError,
+        decode_compressed,
+        image_msg_to_bgr,
+    )
+    from bendpath_ros.nodes.outputs import build_outputs
+    from bendpath_ros.replay.player import message_class
+
+    options = options or ProcessOptions()
+    bag = ImageBag(bag_path, options.topic)
+    configs = _perceive_configs(options)
+    advise = _advise_configs(options)
+    if advise['node'].mode != 'advisory':
+        raise ValueError("bag process runs the advisor in 'advisory' mode only (a bag has "
+                         'no planner cmd_vel to filter)')
+    out = Path(out)
+    output_config = configs['output']
+    if not options.overlay:
+        from dataclasses import replace
+        output_config = replace(output_config, publish_overlay=False)
+    msg_class = message_class(bag.msgtype)
+    max_pixels = configs['node'].max_pixels
+    session = PerceptionSession(configs['pipeline'], configs['session'])
+    advisor = start_advisor(advise['advisor'], advise['node'].tick_rate)
+    start = time.perf_counter()
+    frames = malformed = 0
+    first_log = last_log = None
+    writer = BagWriter(out, storage='mcap', overwrite=options.overwrite)
+    csv_path = Path(options.csv_path) if options.csv_path else out / 'frames.csv'
+    failure: BagCorruptError | None = None
+    with writer:
+        table = _Csv(csv_path)
+        try:
+            for message in bag:
+                t0 = time.perf_counter()
+                first_log = message.log_time_ns if first_log is None else first_log
+                last_log = message.log_time_ns
+                row: dict = {'index': message.index}
+                try:
+                    msg = deserialize_message(message.rawdata, msg_class)
+                    row['stamp_ns'] = header_stamp_ns(msg)
+                    if bag.msgtype == COMPRESSED_TYPE:
+                        image = decode_compressed(msg, max_pixels)
+                    else:
+                        image = image_msg_to_bgr(msg, max_pixels)
+                except (ImageDecodeError, ValueError, TypeError) as err:
+                    malformed += 1
+                    row['error'] = f'malformed image skipped: {err}'
+                    table.row(row, None)
+                    continue
+                stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                result = session.process(image, stamp)
+                advice = advisor.observe(stamp, result.slope_rad, result.confidence)
+                outputs = build_outputs(result, msg.header, output_config, image)
+                outputs.update(advice_messages(advice, msg.header, advise['node']))
+                for topic, out_msg in outputs.items():
+                    writer.write_rclpy('/' + topic.lstrip('/'), message.log_time_ns, out_msg)
+                frames += 1
+                row.update(slope_rad=result.slope_rad, confidence=result.confidence,
+                           raw_slope_rad=result.scene.slope_rad, motion=advice.motion,
+                           advised_speed=advice.speed, healthy=advice.healthy,
+                           reason=advice.reason, processing_ms=result.processing_ms,
+                           total_ms=(time.perf_counter() - t0) * 1e3)
+                table.row(row, dict(result.scene.timings_ms))
+        except BagCorruptError as err:
+            failure = err
+        finally:
+            table.close()
+    wall = time.perf_counter() - start
+    if failure is not None:
+        raise failure
+    if frames == 0 and malformed == 0:
+        raise BagError(f'{bag.path}: no image message on {bag.topic}')
+    bag_s = (last_log - first_log) * 1e-9 if first_log is not None else 0.0
+    # A bag of N frames at rate r spans (N - 1) / r; count the last frame's period too.
+    if frames + malformed > 1:
+        bag_s *= (frames + malformed) / (frames + malformed - 1)
+    return ProcessSummary(bag.path, out, csv_path, frames, malformed, dict(writer.counts),
+                          wall, bag_s)
