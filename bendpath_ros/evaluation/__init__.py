@@ -1,0 +1,1 @@
+"""Dataset readers, metrics and evaluation / benchmark drivers (ROS-free)."""
