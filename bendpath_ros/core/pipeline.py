@@ -1,0 +1,336 @@
+"""Entry point of the core: one image in, one :class:`SceneUnderstanding` out.
+
+``understand(image, method, config)`` runs the stages of the bending-path paper (000):
+line segments (Eq. 1), layout vanishing points (Eq. 2), angle projections (Eq. 3-8),
+bending clusters (Table 1), sub-clusters (Table 2), sub-cluster-pairs (Eq. 16-24),
+combinations (Eq. 25-30), Manhattan surfaces, sloping gradient (Eq. 31-33, Table 3) and
+the 3D reconstruction (Eq. 34-53), then paints the label mask of ``design.md``.
+
+Methods are looked up in :data:`METHODS` (``name -> callable(image, config)``), so other
+methods (``'forest'``, ``'auto'``) register themselves with :func:`register_method`
+without touching this module.  Until an ``'auto'`` method is registered, ``'auto'`` runs
+``'bending'``.
+
+No image can make :func:`understand` raise or run unbounded: the segment detector
+downsizes to ``LineConfig.max_side`` and every later stage is capped; empty, tiny,
+constant and noise images give a result with low confidence.  Only a non-image argument
+(wrong number of dimensions or channels) or an unknown method is a ``ValueError``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from bendpath_ros.core.angle_projections import (
+    AngleProjectionConfig,
+    assign_lvp,
+    find_angle_projections,
+)
+from bendpath_ros.core.bending import _geom as g
+from bendpath_ros.core.bending.clusters import ClusterConfig, classify_bending
+from bendpath_ros.core.bending.manhattan import ManhattanConfig, manhattan_surfaces, paint
+from bendpath_ros.core.bending.pairs import PairConfig, build_pairs
+from bendpath_ros.core.bending.subclusters import SubClusterConfig, assign_subclusters
+from bendpath_ros.core.bending.surfaces import SurfaceConfig, combine
+from bendpath_ros.core.fusion import understand_auto, understand_forest_method
+from bendpath_ros.core.lines import LineConfig, detect_segments
+from bendpath_ros.core.reconstruction import (
+    ReconstructionInput,
+    bending_quads,
+    manhattan_quad,
+)
+from bendpath_ros.core.slope import (
+    SlopeCandidates,
+    SlopeConfig,
+    dominant_slope,
+    focal_length,
+    free_pair_candidates,
+    surface_slopes,
+)
+from bendpath_ros.core.types import Label, SceneUnderstanding, Surface
+from bendpath_ros.core.vanishing import (
+    VanishingConfig,
+    default_vanishing_points,
+    estimate_vanishing_points,
+)
+
+__all__ = ['PipelineConfig', 'BendingConfig', 'understand', 'register_method', 'METHODS',
+           'validate_image']
+
+
+@dataclass(frozen=True)
+class BendingConfig:
+    """Pipeline-level choices of the bending method."""
+
+    max_surfaces: int = field(default=12, metadata={
+        'description': 'bending surfaces reported (best supported first)',
+        'range': (0, 1000)})
+    keep_single_pairs: bool = field(default=True, metadata={
+        'description': 'also report sub-cluster-pairs that are in no combination C^{i,j} '
+                       '(lower confidence); False = only combinations, as the paper does'})
+    single_pair_confidence: float = field(default=0.3, metadata={
+        'description': 'confidence factor of a surface that is in no combination',
+        'range': (0.0, 1.0)})
+    overlap_iou: float = field(default=0.5, metadata={
+        'description': 'a surface whose bounding box overlaps a better one by more than '
+                       'this IoU is dropped',
+        'range': (0.0, 1.0)})
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """All stage configurations of the bending pipeline (frozen, nested).
+
+    Each nested dataclass carries ``metadata={'description', 'range'}`` on its fields, so
+    ROS parameters can be declared from it (``lines.max_segments`` etc.).
+    """
+
+    lines: LineConfig = field(default_factory=LineConfig, metadata={
+        'description': 'line segment detection (Eq. 1)'})
+    vanishing: VanishingConfig = field(default_factory=VanishingConfig, metadata={
+        'description': 'layout vanishing points (Eq. 2)'})
+    angles: AngleProjectionConfig = field(default_factory=AngleProjectionConfig, metadata={
+        'description': 'angle projections (Eq. 3-8)'})
+    clusters: ClusterConfig = field(default_factory=ClusterConfig, metadata={
+        'description': 'bending clusters (Eq. 9-11, Table 1)'})
+    subclusters: SubClusterConfig = field(default_factory=SubClusterConfig, metadata={
+        'description': 'sub-clusters (Eq. 14-15, Table 2)'})
+    pairs: PairConfig = field(default_factory=PairConfig, metadata={
+        'description': 'sub-cluster-pairs (Eq. 16-24)'})
+    surfaces: SurfaceConfig = field(default_factory=SurfaceConfig, metadata={
+        'description': 'combinations of bending surfaces (Eq. 25-30)'})
+    manhattan: ManhattanConfig = field(default_factory=ManhattanConfig, metadata={
+        'description': 'Manhattan floor / side / overhead surfaces'})
+    slope: SlopeConfig = field(default_factory=SlopeConfig, metadata={
+        'description': 'sloping gradient and Table 3 motion (Eq. 31-33)'})
+    bending: BendingConfig = field(default_factory=BendingConfig, metadata={
+        'description': 'bending method choices'})
+
+
+#: Method name -> callable(image, config) -> SceneUnderstanding.
+METHODS: dict[str, Callable[[np.ndarray, PipelineConfig], SceneUnderstanding]] = {}
+
+
+def register_method(name: str,
+                    func: Callable[[np.ndarray, PipelineConfig], SceneUnderstanding]
+                    ) -> None:
+    """Register (or replace) a method of :func:`understand`."""
+    METHODS[name] = func
+
+
+def validate_image(image) -> np.ndarray:
+    """Return ``image`` as an ndarray of an image shape or raise ``ValueError``.
+
+    Accepted: ``(H, W)``, ``(H, W, 1)``, ``(H, W, 3)`` BGR and ``(H, W, 4)`` BGRA arrays of
+    any numeric dtype and any size, including empty ones.
+    """
+    if image is None:
+        raise ValueError('image is None')
+    img = np.asarray(image)
+    if img.dtype == object or not (np.issubdtype(img.dtype, np.number)
+                                   or img.dtype == np.bool_):
+        raise ValueError(f'image must be a numeric array, got dtype {img.dtype}')
+    if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] not in (1, 3, 4)):
+        raise ValueError(f'expected an HxW, HxWx1, HxWx3 or HxWx4 image, got shape '
+                         f'{img.shape}')
+    return img
+
+
+def understand(image: np.ndarray, method: str = 'auto',
+               config: PipelineConfig | None = None) -> SceneUnderstanding:
+    """Understand one frame: label mask, surfaces, dominant slope and Table 3 motion.
+
+    Parameters
+    ----------
+    image : (H, W) grey or (H, W, 3) BGR array, uint8 or uint16 (any numeric dtype)
+    method : str
+        A key of :data:`METHODS`: ``'bending'`` (this paper), plus whatever other modules
+        registered (``'forest'``, ``'auto'``).  ``'auto'`` falls back to ``'bending'``
+        while no ``'auto'`` method is registered.
+    config : PipelineConfig, optional
+
+    Returns
+    -------
+    SceneUnderstanding
+        ``mask`` has the image's ``(H, W)``; ``timings_ms`` per stage; ``details`` holds
+        the intermediate results (angle projections by cluster, pairs, combinations,
+        slope candidates).
+
+    Raises
+    ------
+    ValueError
+        Not an image array, or an unknown ``method``.
+    """
+    img = validate_image(image)
+    cfg = config or PipelineConfig()
+    name = method
+    if name == 'auto' and 'auto' not in METHODS:
+        name = 'bending'
+    if name not in METHODS:
+        raise ValueError(f'unknown method {method!r}; known: {sorted(METHODS)}')
+    result = METHODS[name](img, cfg)
+    if method == 'auto' and name != 'auto':
+        result = replace(result, details={**result.details, 'auto_fallback': name})
+    return result
+
+
+class _Timer:
+    def __init__(self):
+        self.ms: dict[str, float] = {}
+        self._t = time.perf_counter()
+
+    def lap(self, name: str) -> None:
+        t = time.perf_counter()
+        self.ms[name] = (t - self._t) * 1e3
+        self._t = t
+
+
+def _box_nms(polys: list[np.ndarray], order: np.ndarray, iou: float) -> list[int]:
+    """Return indices (in ``order``) of polygons whose bounding boxes do not overlap a kept one."""
+    if not polys:
+        return []
+    boxes = np.array([[p[:, 0].min(), p[:, 1].min(), p[:, 0].max(), p[:, 1].max()]
+                      for p in polys])
+    area = np.maximum(boxes[:, 2] - boxes[:, 0], 0) * np.maximum(boxes[:, 3] - boxes[:, 1], 0)
+    kept: list[int] = []
+    for i in order:
+        if kept:
+            k = np.array(kept)
+            ix = np.maximum(0, np.minimum(boxes[k, 2], boxes[i, 2])
+                            - np.maximum(boxes[k, 0], boxes[i, 0]))
+            iy = np.maximum(0, np.minimum(boxes[k, 3], boxes[i, 3])
+                            - np.maximum(boxes[k, 1], boxes[i, 1]))
+            inter = ix * iy
+            union = area[k] + area[i] - inter
+            if np.any(inter > iou * np.maximum(union, 1e-9)):
+                continue
+        kept.append(int(i))
+    return kept
+
+
+def _empty_result(method: str, shape: tuple[int, int], timer: _Timer, reason: str
+                  ) -> SceneUnderstanding:
+    return SceneUnderstanding(method=method, image_shape=shape,
+                              mask=np.zeros(shape, dtype=np.uint8), slope_rad=None,
+                              motion=None, confidence=0.0,
+                              vanishing=default_vanishing_points((max(shape[0], 1),
+                                                                  max(shape[1], 1))),
+                              timings_ms=dict(timer.ms), details={'reason': reason})
+
+
+def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnderstanding:
+    """Run the bending method of the paper (Sec. 3); see :func:`understand`."""
+    timer = _Timer()
+    shape = (int(image.shape[0]), int(image.shape[1]))
+    if shape[0] < 4 or shape[1] < 4:
+        return _empty_result('bending', shape, timer, 'image smaller than 4x4')
+    cfg = config
+    seg = detect_segments(image, cfg.lines)
+    timer.lap('lines')
+    if seg.shape[0] < 2:
+        res = _empty_result('bending', shape, timer, 'fewer than 2 line segments')
+        return replace(res, segments=seg)
+    van = estimate_vanishing_points(seg, shape, cfg.vanishing)
+    timer.lap('vanishing')
+    ap = find_angle_projections(seg, van, cfg.angles)
+    seg_vp = assign_lvp(seg, van, cfg.angles.vp_angle_tol_deg)
+    timer.lap('angle_projections')
+    clusters = classify_bending(seg, ap.first, ap.second, ap.corner, ap.manhattan, seg_vp,
+                                van.mvp, van.vp2, van.vp3, cfg.clusters)
+    timer.lap('clusters')
+    subs = assign_subclusters(seg, clusters, van.vp2, cfg.subclusters)
+    timer.lap('subclusters')
+    pairs = build_pairs(seg, clusters, subs, shape, cfg.pairs)
+    timer.lap('pairs')
+    combos = combine(pairs, van.vp3, shape, cfg.surfaces)
+    timer.lap('combinations')
+
+    # Bending surfaces: pairs in a combination, optionally also the other pairs.
+    bcfg = cfg.bending
+    f = focal_length(shape, van.focal_px, cfg.slope)
+    depth_d = cfg.slope.depth_d_frac * max(shape) if cfg.slope.depth_d_frac > 0 else f
+    p_slope = surface_slopes(pairs.psi, van.mvp, van.vp2, shape, van.focal_px, cfg.slope)
+    use = combos.in_combination.copy()
+    if bcfg.keep_single_pairs:
+        use[:] = True
+    cand = np.flatnonzero(use & np.isfinite(p_slope)
+                          & (np.abs(p_slope) <= cfg.slope.max_abs_slope_rad))
+    score = pairs.support[cand] * np.where(combos.in_combination[cand], 1.0,
+                                           bcfg.single_pair_confidence)
+    order = np.argsort(-score, kind='stable')
+    polys = [pairs.vertices[i] for i in cand]
+    kept = _box_nms(polys, order, bcfg.overlap_iou)[:bcfg.max_surfaces]
+    bending: list[Surface] = []
+    for k in kept:
+        i = int(cand[k])
+        a, b = pairs.proj[i]
+        inp = ReconstructionInput(
+            corner=clusters.corner[[a, b]], seg_s=seg[clusters.line_s[[a, b]]],
+            seg_n=seg[clusters.line_n[[a, b]]], psi=pairs.psi[i],
+            cluster=int(pairs.cluster[i]), slope_rad=float(p_slope[i]))
+        quads, _ = bending_quads(inp, van.vp2, van.mvp, shape, depth_d)
+        conf = (1.0 if combos.in_combination[i] else bcfg.single_pair_confidence)
+        bending.append(Surface(kind='bending', label=Label.BENDING_SURFACE,
+                               polygon=pairs.vertices[i].copy(), slope_rad=float(p_slope[i]),
+                               quad_3d=quads.mean(axis=0), support=float(pairs.support[i]),
+                               confidence=float(conf * van.confidence)))
+    timer.lap('bending_surfaces')
+
+    support_ap = np.zeros(len(ap))
+    if len(ap):
+        support_ap = g.seg_len(seg)[ap.first] + g.seg_len(seg)[ap.second]
+    manh = manhattan_surfaces(ap.corner, ap.first_vp, ap.second_vp, ap.manhattan, van.mvp,
+                              van.vp2, van.vp3, shape, support_ap, cfg.manhattan)
+    manh = [replace(s, quad_3d=manhattan_quad(s.kind, s.polygon, van.mvp, shape, depth_d),
+                    slope_rad=0.0 if s.kind == 'floor' else None) for s in manh]
+    timer.lap('manhattan')
+
+    # Dominant slope: Eq. 32 Psi of the bending surfaces plus free segment pairs.
+    free = seg_vp < 0
+    fp_psi, fp_w = free_pair_candidates(seg, free, van.mvp, van.vp3, shape, van.focal_px,
+                                        cfg.slope)
+    fp_slope = surface_slopes(fp_psi, van.mvp, van.vp2, shape, van.focal_px, cfg.slope)
+    s_psi = np.array([pairs.psi[int(cand[k])] for k in kept]).reshape(-1, 3)
+    s_slope = np.array([s.slope_rad for s in bending], dtype=np.float64)
+    s_w = np.array([s.support * cfg.slope.surface_weight for s in bending])
+    cands = SlopeCandidates(psi=np.concatenate([s_psi, fp_psi]),
+                            slope=np.concatenate([s_slope, fp_slope]),
+                            weight=np.concatenate([s_w, fp_w]),
+                            source=np.concatenate([np.zeros(len(s_w), np.int64),
+                                                   np.ones(len(fp_w), np.int64)]))
+    dom = dominant_slope(cands, van.confidence, cfg.slope)
+    timer.lap('slope')
+
+    surfaces = tuple(sorted(manh, key=lambda s: s.kind != 'overhead') + bending)
+    mask = paint(surfaces, shape)
+    timer.lap('mask')
+    path_conf = max([s.confidence for s in surfaces if s.kind in ('floor', 'bending')],
+                    default=0.0)
+    confidence = float(np.clip(max(dom.confidence, 0.5 * path_conf * van.confidence),
+                               0.0, 1.0))
+    by_cluster = {int(k): clusters.index[clusters.cluster == k] for k in (1, 2, 3, 4)}
+    details = {
+        'angle_projections': ap,
+        'bending_clusters': clusters,
+        'subclusters': subs,
+        'angle_projections_by_cluster': by_cluster,
+        'pairs': pairs,
+        'combinations': combos,
+        'slope_candidates': cands,
+        'slope_support': dom.support,
+        'focal_px_used': f,
+        'depth_d': depth_d,
+    }
+    return SceneUnderstanding(method='bending', image_shape=shape, mask=mask,
+                              surfaces=surfaces, slope_rad=dom.slope_rad, motion=dom.motion,
+                              confidence=confidence, segments=seg, vanishing=van,
+                              timings_ms=dict(timer.ms), details=details)
+
+
+register_method('bending', understand_bending)
+register_method('forest', understand_forest_method)  # forest-road paper (core/forest/)
+register_method('auto', understand_auto)  # confidence-weighted fusion (core/fusion.py)

@@ -1,0 +1,143 @@
+"""Drawings of a :class:`SceneUnderstanding` (the paper's Fig. 6 and 7 for our output).
+
+- :func:`overlay`: the input with the surfaces filled by kind, the segments, the layout
+  vanishing points (and the bending surfaces' Psi), the dominant slope and Table 3 motion.
+- :func:`reconstruction_view`: the 3D quads (``Surface.quad_3d``) drawn from a second,
+  raised and side-shifted viewpoint with a painter's algorithm, plus the camera.
+
+Only OpenCV drawing primitives are used.  Both return BGR uint8 images.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from bendpath_ros.core.lines import prepare_grey
+from bendpath_ros.core.types import SceneUnderstanding
+
+#: BGR colour of each surface kind (brown floor, turquoise bending, blue/red sides, ...).
+KIND_COLOURS = {
+    'floor': (40, 90, 150), 'bending': (200, 210, 60), 'left': (200, 80, 40),
+    'right': (50, 50, 210), 'overhead': (60, 200, 230), 'road': (40, 160, 90),
+}
+_VP_COLOURS = ((0, 0, 255), (0, 200, 0), (255, 0, 0))
+
+
+def _bgr(image: np.ndarray) -> np.ndarray:
+    img = np.asarray(image)
+    if img.ndim == 3 and img.shape[2] == 3 and img.dtype == np.uint8:
+        return img.copy()
+    if img.ndim == 3 and img.shape[2] == 4 and img.dtype == np.uint8:
+        return cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
+    return cv2.cvtColor(prepare_grey(img), cv2.COLOR_GRAY2BGR)
+
+
+def _text(img, text, org, scale):
+    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3, cv2.LINE_AA)
+    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1,
+                cv2.LINE_AA)
+
+
+def _pt(p, lim):
+    return (int(np.clip(round(p[0]), -lim, lim)), int(np.clip(round(p[1]), -lim, lim)))
+
+
+def overlay(image: np.ndarray, result: SceneUnderstanding, alpha: float = 0.45
+            ) -> np.ndarray:
+    """Overlay ``(H, W, 3)`` BGR of the surfaces, lines, vanishing points, slope, motion."""
+    img = _bgr(image)
+    h, w = img.shape[:2]
+    if h == 0 or w == 0:
+        return img
+    lim = 8 * max(h, w)
+    fill = img.copy()
+    for s in result.surfaces:
+        poly = np.asarray(s.polygon, dtype=np.float64)
+        if poly.shape[0] >= 3 and np.all(np.isfinite(poly)):
+            pts = np.clip(np.round(poly), -lim, lim).astype(np.int32)
+            cv2.fillPoly(fill, [pts], KIND_COLOURS.get(s.kind, (128, 128, 128)))
+    out = cv2.addWeighted(fill, alpha, img, 1 - alpha, 0)
+    for s in result.surfaces:
+        if s.kind == 'bending':
+            pts = np.clip(np.round(s.polygon), -lim, lim).astype(np.int32)
+            cv2.polylines(out, [pts], True, (255, 255, 255), 1, cv2.LINE_AA)
+    seg = np.asarray(result.segments).reshape(-1, 4)
+    van = result.vanishing
+    lab = van.segment_vp if van is not None and van.segment_vp.shape[0] == seg.shape[0] \
+        else np.full(seg.shape[0], -1)
+    for sgm, k in zip(seg, lab, strict=True):
+        col = _VP_COLOURS[k] if 0 <= k < 3 else (0, 230, 230)
+        cv2.line(out, _pt(sgm[:2], lim), _pt(sgm[2:], lim), col, 1, cv2.LINE_AA)
+    if van is not None:
+        for k, v in enumerate((van.mvp, van.vp2, van.vp3)):
+            if abs(v[2]) > 1e-9:
+                p = v[:2] / v[2]
+                if -w < p[0] < 2 * w and -h < p[1] < 2 * h:
+                    cv2.drawMarker(out, _pt(p, lim), _VP_COLOURS[k], cv2.MARKER_CROSS, 18, 2)
+    cand = result.details.get('slope_candidates') if result.details else None
+    if cand is not None and len(cand.psi):
+        for p, src in zip(cand.psi[:40], cand.source[:40], strict=True):
+            if abs(p[2]) > 1e-9 and src == 0:
+                cv2.drawMarker(out, _pt(p[:2] / p[2], lim), (255, 0, 255),
+                               cv2.MARKER_DIAMOND, 10, 1)
+    scale = max(0.4, min(w, h) / 700.0)
+    g_txt = 'n/a' if result.slope_rad is None else f'{np.rad2deg(result.slope_rad):+.1f} deg'
+    _text(out, f'{result.method}: slope {g_txt}  motion {result.motion}  '
+               f'conf {result.confidence:.2f}', (8, int(22 * scale / 0.6)), scale)
+    return out
+
+
+def _look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
+    fwd = target - eye
+    fwd /= np.linalg.norm(fwd)
+    down = np.array([0.0, 1.0, 0.0])
+    right = np.cross(down, fwd)
+    right /= np.linalg.norm(right)
+    down = np.cross(fwd, right)
+    return np.stack([right, down, fwd])
+
+
+def reconstruction_view(result: SceneUnderstanding, size: tuple[int, int] = (480, 640),
+                        azimuth_deg: float = 35.0, elevation_deg: float = 25.0
+                        ) -> np.ndarray:
+    """Draw the 3D quads from a second viewpoint ``(H, W, 3)`` BGR (Fig. 6 style).
+
+    The viewer ("eye") orbits the scene centre by ``azimuth_deg`` to the side and
+    ``elevation_deg`` up, looking at the centre ("view"); the original camera is drawn as
+    a small pyramid at the origin.
+    """
+    h, w = size
+    out = np.full((h, w, 3), 245, np.uint8)
+    quads = [(s.kind, np.asarray(s.quad_3d, float)) for s in result.surfaces
+             if s.quad_3d is not None and np.all(np.isfinite(s.quad_3d))]
+    pts = np.concatenate([q for _, q in quads] + [np.zeros((1, 3))], axis=0)
+    centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    radius = max(float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))), 0.5)
+    az, el = np.deg2rad(azimuth_deg), np.deg2rad(elevation_deg)
+    eye = centre + 1.6 * radius * np.array([np.sin(az) * np.cos(el), -np.sin(el),
+                                            -np.cos(az) * np.cos(el)])
+    rot = _look_at(eye, centre)
+    f = 0.9 * w
+
+    def project(p):
+        q = (np.asarray(p, float).reshape(-1, 3) - eye) @ rot.T
+        z = np.maximum(q[:, 2], 1e-3)
+        return np.stack([f * q[:, 0] / z + w / 2, f * q[:, 1] / z + h / 2], axis=1), q[:, 2]
+
+    order = sorted(quads, key=lambda kq: -float(project(kq[1])[1].mean()))
+    for kind, q in order:
+        uv, _ = project(q)
+        poly = np.clip(np.round(uv), -4 * w, 4 * w).astype(np.int32)
+        cv2.fillConvexPoly(out, cv2.convexHull(poly), KIND_COLOURS.get(kind, (128, 128, 128)),
+                           cv2.LINE_AA)
+        cv2.polylines(out, [poly], True, (30, 30, 30), 1, cv2.LINE_AA)
+    cam = np.array([[0, 0, 0], [-.05, -.04, .1], [.05, -.04, .1], [.05, .04, .1],
+                    [-.05, .04, .1]]) * radius
+    uv, _ = project(cam)
+    for k in range(1, 5):
+        cv2.line(out, _pt(uv[0], 4 * w), _pt(uv[k], 4 * w), (0, 0, 0), 1, cv2.LINE_AA)
+        cv2.line(out, _pt(uv[k], 4 * w), _pt(uv[1 + k % 4], 4 * w), (0, 0, 0), 1, cv2.LINE_AA)
+    _text(out, f'reconstruction: eye az {azimuth_deg:.0f} el {elevation_deg:.0f} deg, '
+               f'{len(quads)} surfaces', (8, 20), 0.5)
+    return out
