@@ -19,6 +19,7 @@ from bendpath_ros import __version__
 COMMANDS: dict[str, tuple[str, str]] = {
     'vp': ('vp', 'layout vanishing points of images as JSON (no intrinsics)'),
     'bag': ('bag', 'rosbag2 / MCAP image bags: make, info, play, process (offline)'),
+    'segment': ('segment', 'label masks, overlays and slopes of images (bending / forest)'),
 }
 
 DESCRIPTION = """\

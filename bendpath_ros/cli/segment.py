@@ -1,0 +1,108 @@
+"""``bendpath segment``: label masks (and overlays, slopes) of images (design.md)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from bendpath_ros.cli.vp import list_images, read_image
+
+DESCRIPTION = """\
+Understand each image without camera intrinsics and write DIR/<stem>.png, the label mask
+(same size as the input; 0 unclassified, 1 path floor, 2 bending path surface, 3 left
+side, 4 right side, 5 overhead).  With --overlay also DIR/<stem>_overlay.png (surfaces,
+lines, vanishing points, slope and motion) and DIR/<stem>_3d.png (the reconstruction seen
+from a second viewpoint).  With --json FILE also {"<stem>": {"slope": G in radians or
+null, "motion": "brake" | "accelerate" | "maintain" | null, "confidence": 0..1,
+"surfaces": [...]}}: the dominant sloping gradient (positive = uphill ahead) and the
+Table 3 motion of that single image.  A bad input is reported by name on stderr, the
+others are still processed, and the exit status is then 1.
+"""
+
+
+def register(subparsers, name: str = 'segment', summary: str = '') -> None:
+    """Add the ``segment`` subcommand to ``subparsers``."""
+    p = subparsers.add_parser(name, help=summary, description=DESCRIPTION,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('inputs', nargs='+', metavar='INPUT', help='image files or folders')
+    p.add_argument('--out', required=True, metavar='DIR', help='output folder (created)')
+    p.add_argument('--method', choices=('bending', 'forest', 'auto'), default='auto',
+                   help='understanding method (default %(default)s)')
+    p.add_argument('--overlay', action='store_true',
+                   help='also write <stem>_overlay.png and <stem>_3d.png')
+    p.add_argument('--json', metavar='FILE', help='write slopes, motions and surfaces')
+    p.set_defaults(func=run)
+
+
+def _num(v) -> float | None:
+    return None if v is None or not np.isfinite(v) else float(v)
+
+
+def surface_json(s) -> dict:
+    """Return the JSON form of a :class:`~bendpath_ros.core.types.Surface`."""
+    return {'kind': s.kind, 'label': int(s.label),
+            'polygon': np.round(np.asarray(s.polygon, float), 2).tolist(),
+            'slope': _num(s.slope_rad),
+            'quad_3d': None if s.quad_3d is None
+            else np.round(np.asarray(s.quad_3d, float), 4).tolist(),
+            'support': float(s.support), 'confidence': float(s.confidence)}
+
+
+def result_json(r) -> dict:
+    """Return the per-image JSON entry of design.md (plus method and timings)."""
+    return {'slope': _num(r.slope_rad), 'motion': r.motion,
+            'confidence': float(r.confidence), 'surfaces': [surface_json(s)
+                                                            for s in r.surfaces],
+            'method': r.method, 'timings_ms': {k: round(float(v), 3)
+                                               for k, v in r.timings_ms.items()}}
+
+
+def run(args) -> int:
+    """Run ``bendpath segment``; return 0 when every input was processed."""
+    from bendpath_ros.core.pipeline import understand
+    from bendpath_ros.core.render import overlay, reconstruction_view
+
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f'bendpath segment: cannot create {out}: {exc}', file=sys.stderr)
+        return 1
+    status = 0
+    result: dict[str, dict] = {}
+    paths = list_images(args.inputs)
+    if not paths:
+        print('bendpath segment: no input images', file=sys.stderr)
+        return 1
+    for path in paths:
+        try:
+            img = read_image(path)
+            r = understand(img, method=args.method)
+        except ValueError as exc:
+            print(f'bendpath segment: {path}: {exc}' if str(path) not in str(exc)
+                  else f'bendpath segment: {exc}', file=sys.stderr)
+            status = 1
+            continue
+        if path.stem in result:
+            print(f'bendpath segment: {path}: stem {path.stem!r} seen before, overwritten',
+                  file=sys.stderr)
+        ok = cv2.imwrite(str(out / f'{path.stem}.png'), r.mask)
+        if args.overlay:
+            ok &= cv2.imwrite(str(out / f'{path.stem}_overlay.png'), overlay(img, r))
+            ok &= cv2.imwrite(str(out / f'{path.stem}_3d.png'), reconstruction_view(r))
+        if not ok:
+            print(f'bendpath segment: {path}: cannot write to {out}', file=sys.stderr)
+            status = 1
+        result[path.stem] = result_json(r)
+    if args.json:
+        try:
+            Path(args.json).write_text(json.dumps(result, indent=1) + '\n')
+        except OSError as exc:
+            print(f'bendpath segment: cannot write {args.json}: {exc}', file=sys.stderr)
+            return 1
+    return status
