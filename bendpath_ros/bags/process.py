@@ -11,10 +11,12 @@ For every image message, in bag order, exactly what the live nodes do with it:
 4. :meth:`SpeedAdvisor.observe(stamp, slope, confidence) <bendpath_ros.core.advisor.
    SpeedAdvisor.observe>` and the advise node's messages -> the advise topics.
 
-No ROS context is created and nothing goes over DDS; the outputs are serialised with
-``rclpy.serialization.serialize_message`` so that they are byte-identical to what the
-live nodes publish.  Each output message has the input's header and is logged at the
-input message's log time, so the output bag lines up with the input in Foxglove.  The
+No ROS context is created and nothing goes over DDS; the outputs are the rclpy messages
+the live nodes build, serialised with ``rclpy.serialization.serialize_message``, so they
+are equal field for field to what the nodes publish (not always byte for byte: the CDR
+serialiser leaves alignment padding bytes uninitialised).  Each output message has the
+input's header and is logged at the input message's log time, so the output bag lines up
+with the input in Foxglove.  The
 result does not depend on the machine's speed: the live ``perceive`` node drops stale
 frames when it falls behind, ``bag process`` never does (it is the "every frame"
 reference), so both agree exactly whenever the live node dropped nothing.
@@ -27,8 +29,9 @@ The per-frame CSV has one row per input message (a malformed image gets a row wi
 ``error`` and no outputs, as the live node skips it):
 
 ``index, stamp_ns, slope_rad, confidence, raw_slope_rad, motion, advised_speed,
-healthy, reason, processing_ms, total_ms, stage timings (ms, one column per pipeline
-stage as named in SceneUnderstanding.timings_ms), error``
+healthy, reason, processing_ms, total_ms, stage timings (ms, one column
+``<stage>_ms`` per pipeline stage named in any frame's SceneUnderstanding.timings_ms,
+empty where a frame had no such stage), error``
 """
 
 from __future__ import annotations
@@ -220,40 +223,26 @@ def advice_messages(advice, header, node_config) -> dict:
 
 # -- processing ----------------------------------------------------------------------------
 class _Csv:
-    """Per-frame CSV; stage columns are fixed by the first processed frame."""
+    """Per-frame CSV rows, written on :meth:`close` with one column per stage seen."""
 
     def __init__(self, path: Path) -> None:
         self.path = path
-        self.stream = open(path, 'w', newline='')
-        self.writer = csv.writer(self.stream)
-        self.stages: list[str] | None = None
-        self.pending: list[dict] = []
+        self.rows: list[tuple[dict, dict]] = []
+        self.stages: dict[str, None] = {}  # ordered set, first-seen order
 
     def row(self, values: dict, stages: dict | None) -> None:
-        if self.stages is None:
-            if stages is None:
-                self.pending.append(values)  # header not known yet
-                return
-            self.stages = list(stages)
-            self.writer.writerow(list(CSV_FIELDS) + [f'{s}_ms' for s in self.stages]
-                                 + ['error'])
-            for early in self.pending:
-                self._write(early, {})
-            self.pending = []
-        self._write(values, stages or {})
-
-    def _write(self, values: dict, stages: dict) -> None:
-        self.writer.writerow([_fmt(values.get(k)) for k in CSV_FIELDS]
-                             + [_fmt(stages.get(s)) for s in self.stages]
-                             + [values.get('error', '')])
+        stages = stages or {}
+        self.stages.update(dict.fromkeys(stages))
+        self.rows.append((values, stages))
 
     def close(self) -> None:
-        if self.stages is None:
-            self.stages = []
-            self.writer.writerow(list(CSV_FIELDS) + ['error'])
-            for early in self.pending:
-                self._write(early, {})
-        self.stream.close()
+        with open(self.path, 'w', newline='') as stream:
+            writer = csv.writer(stream)
+            writer.writerow(list(CSV_FIELDS) + [f'{s}_ms' for s in self.stages] + ['error'])
+            for values, stages in self.rows:
+                writer.writerow([_fmt(values.get(k)) for k in CSV_FIELDS]
+                                + [_fmt(stages.get(s)) for s in self.stages]
+                                + [values.get('error', '')])
 
 
 def _fmt(value) -> str:

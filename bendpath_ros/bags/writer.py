@@ -4,7 +4,7 @@ The bag is a rosbag2 directory (``metadata.yaml`` + one storage file), readable 
 ``ros2 bag``, Foxglove and :mod:`bendpath_ros.bags.reader`.  Messages are written as CDR
 bytes: either ``rosbags`` message objects (serialised with the ROS 2 Jazzy type store) or
 bytes produced elsewhere, e.g. by ``rclpy.serialization.serialize_message``, so that a bag
-written offline holds byte-for-byte what a live node would publish.
+written offline holds the very messages a live node would publish.
 """
 
 from __future__ import annotations
@@ -113,7 +113,7 @@ class BagWriter:
     def write_rclpy(self, topic: str, log_time_ns: int, msg) -> None:
         """Serialise an rclpy message with ``rclpy.serialization`` and write it.
 
-        No ROS context is needed; the bytes are the ones a live publisher would send.
+        No ROS context is needed; the message is encoded as a live publisher encodes it.
         """
         from rclpy.serialization import serialize_message
         self.write_raw(topic, log_time_ns, ros_type_name(msg), serialize_message(msg))

@@ -1,0 +1,178 @@
+"""``bendpath bag process``: offline outputs per design.md, stamps, determinism, damage."""
+
+from __future__ import annotations
+
+import csv
+import shutil
+
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import Image
+from visualization_msgs.msg import MarkerArray
+
+from bendpath_ros.bags.make import frames_from_synthetic, make_bag, stamp_ns
+from bendpath_ros.bags.process import ProcessOptions, process_bag, read_ros_params
+from bendpath_ros.bags.reader import BagCorruptError, ImageBag
+from bendpath_ros.cli.main import main as cli_main
+from bendpath_ros.replay.player import message_class
+
+START = 1_650_000_000 * 10**9
+FRAMES = 12
+#: design.md topics (resolved in the root namespace) and the types the nodes publish.
+EXPECTED = {
+    '/bendpath/mask': 'sensor_msgs/msg/Image',
+    '/bendpath/surfaces': 'visualization_msgs/msg/MarkerArray',
+    '/bendpath/slope': 'geometry_msgs/msg/Vector3Stamped',
+    '/bendpath/overlay': 'sensor_msgs/msg/Image',
+    '/cmd_vel_advice': 'geometry_msgs/msg/TwistStamped',
+    '/bendpath/motion': 'std_msgs/msg/String',
+}
+
+
+@pytest.fixture(scope='module')
+def drive(tmp_path_factory):
+    """Make a short synthetic drive (320x240, 5 Hz) with its truth."""
+    path = tmp_path_factory.mktemp('drive') / 'bag'
+    make_bag(frames_from_synthetic(FRAMES, 320, 240, seed=3), path, rate_hz=5.0,
+             start_ns=START)
+    return path
+
+
+def read_topics(bag_dir):
+    """Return ``{topic: [(log_time, msgtype, msg)]}`` of every topic of a bag."""
+    from rosbags.rosbag2 import Reader
+    out: dict = {}
+    with Reader(bag_dir) as reader:
+        for conn, log_time, data in reader.messages():
+            msg = deserialize_message(bytes(data), message_class(conn.msgtype))
+            out.setdefault(conn.topic, []).append((log_time, conn.msgtype, msg))
+    return out
+
+
+def canonical(value):
+    """Return an rclpy message as nested tuples, NaN as a string (NaN != NaN)."""
+    if hasattr(value, 'get_fields_and_field_types'):
+        return tuple((name, canonical(getattr(value, name)))
+                     for name in value.get_fields_and_field_types())
+    if isinstance(value, float):
+        return 'nan' if value != value else value
+    if isinstance(value, (list, tuple)):
+        return tuple(canonical(v) for v in value)
+    if hasattr(value, 'tobytes'):
+        return value.tobytes()
+    return value
+
+
+def stamp_of(msg) -> int:
+    return msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+
+
+STAMPED = ProcessOptions(advise_overrides={'twist_stamped': True})
+
+
+def test_outputs_follow_design_and_keep_input_stamps(drive, tmp_path):
+    summary = process_bag(drive, tmp_path / 'out', STAMPED)
+    assert summary.frames == FRAMES and summary.malformed == 0
+    topics = read_topics(tmp_path / 'out')
+    assert {t: v[0][1] for t, v in topics.items()} == EXPECTED
+    stamps = [stamp_ns(i, 5.0, START) for i in range(FRAMES)]
+    for topic, messages in topics.items():
+        assert [log for log, _, _ in messages] == stamps, topic
+        if topic == '/bendpath/motion':
+            assert {m.data for _, _, m in messages} <= {'brake', 'accelerate', 'maintain'}
+            continue
+        if topic == '/bendpath/surfaces':  # MarkerArray: every marker has the header
+            assert [{stamp_of(k) for k in m.markers} for _, _, m in messages] == \
+                [{s} for s in stamps]
+            assert {k.header.frame_id for _, _, m in messages for k in m.markers} == \
+                {'camera_optical_frame'}
+            continue
+        assert [stamp_of(m) for _, _, m in messages] == stamps, topic
+        frame_ids = {m.header.frame_id for _, _, m in messages}
+        assert frame_ids == ({'base_link'} if topic == '/cmd_vel_advice'
+                             else {'camera_optical_frame'}), topic
+    for _, _, mask in topics['/bendpath/mask']:
+        assert (mask.height, mask.width, mask.encoding) == (240, 320, 'mono8')
+        ids = np.frombuffer(mask.data, np.uint8)
+        assert ids.size == 240 * 320 and ids.max() <= 5
+    for _, _, overlay in topics['/bendpath/overlay']:
+        assert (overlay.height, overlay.width, overlay.encoding) == (240, 320, 'bgr8')
+    assert all(isinstance(m, MarkerArray) and m.markers
+               for _, _, m in topics['/bendpath/surfaces'])
+    # the CSV has one row per frame, joined by stamp, with the advised speed and motion
+    rows = list(csv.DictReader(open(summary.csv)))
+    assert [int(r['stamp_ns']) for r in rows] == stamps
+    motions = [m.data for _, _, m in topics['/bendpath/motion']]
+    speeds = [m.twist.linear.x for _, _, m in topics['/cmd_vel_advice']]
+    assert [r['motion'] for r in rows] == motions
+    assert [float(r['advised_speed']) for r in rows] == speeds
+    slopes = [m.vector.x for _, _, m in topics['/bendpath/slope']]
+    assert [float(r['slope_rad']) if r['slope_rad'] else float('nan') for r in rows] == \
+        pytest.approx(slopes, nan_ok=True)
+    assert all(float(r['processing_ms']) > 0 for r in rows)
+
+
+def test_processing_is_deterministic(drive, tmp_path):
+    # Compared field by field: rclpy's CDR serialiser leaves alignment padding bytes
+    # uninitialised, so equal messages need not be equal bytes.
+    process_bag(drive, tmp_path / 'a', ProcessOptions(overlay=False))
+    process_bag(drive, tmp_path / 'b', ProcessOptions(overlay=False))
+    first, second = read_topics(tmp_path / 'a'), read_topics(tmp_path / 'b')
+    assert canonical(list(first.items())) == canonical(list(second.items()))
+    assert sum(len(v) for v in first.values()) == FRAMES * 5
+    assert '/bendpath/overlay' not in first
+
+
+def test_truncated_input_keeps_processed_frames_and_fails(drive, tmp_path):
+    storage = next(drive.glob('*.mcap'))
+    cut = tmp_path / 'cut.mcap'
+    data = storage.read_bytes()
+    cut.write_bytes(data[:len(data) * 2 // 3])
+    good = []
+    with pytest.raises(BagCorruptError):
+        good.extend(ImageBag(cut))
+    assert 0 < len(good) < FRAMES
+    with pytest.raises(BagCorruptError) as info:
+        process_bag(cut, tmp_path / 'out')
+    assert info.value.count == len(good) and str(cut) in str(info.value)
+    topics = read_topics(tmp_path / 'out')  # closed properly: readable
+    assert all(len(v) == len(good) for v in topics.values()) and len(topics) == 6
+    rows = list(csv.DictReader(open(tmp_path / 'out' / 'frames.csv')))
+    assert len(rows) == len(good)
+
+
+def test_cli_process_exit_status_and_message(drive, tmp_path, capsys):
+    assert cli_main(['bag', 'process', str(drive), '--out', str(tmp_path / 'ok'),
+                     '--no-overlay']) == 0
+    assert 'frames/s' in capsys.readouterr().out
+    broken = tmp_path / 'broken'
+    shutil.copytree(drive, broken)
+    storage = next(broken.glob('*.mcap'))
+    storage.write_bytes(storage.read_bytes()[:storage.stat().st_size // 2])
+    assert cli_main(['bag', 'process', str(broken), '--out', str(tmp_path / 'bad')]) == 1
+    err = capsys.readouterr().err
+    assert str(storage) in err and 'message #' in err and 'kept' in err
+    assert (tmp_path / 'bad' / 'metadata.yaml').is_file()
+    assert cli_main(['bag', 'process', str(drive), '--out', str(tmp_path / 'ok')]) == 1
+    assert 'exists already' in capsys.readouterr().err
+
+
+def test_params_files_apply_like_ros(tmp_path, drive):
+    params = tmp_path / 'advise.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    cruise_speed: 0.7\n'
+                      'advise:\n  ros__parameters:\n    safe_speed: 0.1\n'
+                      'other:\n  ros__parameters:\n    safe_speed: 0.9\n')
+    assert read_ros_params(params, 'advise') == {'cruise_speed': 0.7, 'safe_speed': 0.1}
+    with pytest.raises(ValueError, match='outside'):
+        bad = tmp_path / 'bad.yaml'
+        bad.write_text('/**:\n  ros__parameters:\n    safe_speed: 50.0\n')
+        process_bag(drive, tmp_path / 'never', ProcessOptions(advise_params=bad))
+    assert not (tmp_path / 'never').exists()
+
+
+def test_image_topic_messages_decode_like_the_node(drive):
+    # bag process deserialises with rclpy, as the node receives them
+    message = next(iter(ImageBag(drive)))
+    msg = deserialize_message(message.rawdata, Image)
+    assert (msg.width, msg.height, msg.encoding) == (320, 240, 'bgr8')
