@@ -28,7 +28,16 @@ class ColourConfig:
                        'the bottom rows, where vehicle hoods are'})
     threshold: float = field(default=4.0, metadata={
         'description': 'squared Mahalanobis distance of a road pixel', 'range': (0.1, 100.0)})
-    min_sigma: float = field(default=0.032, metadata={
+    seed_search: int = field(default=7, metadata={
+        'description': 'candidate seed boxes across the seed rows (1 = the fixed box)',
+        'range': (1, 64)})
+    seed_span: tuple[float, float] = field(default=(0.2, 0.8), metadata={
+        'description': 'first and last centre of the candidate seed boxes (fraction of W)'})
+    centre_penalty: float = field(default=0.05, metadata={
+        'description': 'greenness penalty per unit of |x - 0.5| (fraction of width) of a '
+                       'candidate seed box: prefers the box ahead of the vehicle',
+        'range': (0.0, 10.0)})
+    min_sigma: float = field(default=0.08, metadata={
         'description': 'noise floor of the log-chromaticity model (added to the covariance '
                        'as min_sigma**2 * I); JPEG and sensor noise set it, not the road',
         'range': (1e-4, 1.0)})
@@ -40,6 +49,11 @@ class ColourConfig:
         'range': (0.0, 1.0)})
     refit: bool = field(default=True, metadata={
         'description': 're-fit the model once on the seed pixels within the threshold'})
+    max_green_excess: float = field(default=0.03, metadata={
+        'description': 'road pixels may be at most this much greener (excess_green) than '
+                       'the seed median (>= 1 disables)', 'range': (0.0, 1.0)})
+    fill_holes: bool = field(default=False, metadata={
+        'description': 'fill holes of the colour road not connected to the image border'})
     close_px: int = field(default=7, metadata={
         'description': 'closing kernel of the colour road (px at work size)',
         'range': (1, 63)})
@@ -78,6 +92,52 @@ def seed_mask(image_shape: tuple[int, int], config: ColourConfig | None = None) 
     m[int(y0 * h):max(int(y1 * h), int(y0 * h) + 1), int(x0 * w):max(int(x1 * w),
                                                                      int(x0 * w) + 1)] = True
     return m
+
+
+def excess_green(image: np.ndarray) -> np.ndarray:
+    """Chromatic greenness ``(2G - R - B) / (R + G + B)`` of a BGR image, (H, W) float32.
+
+    Bare trails (soil, gravel, leaf litter) are less green than the vegetation around
+    them in 97% of the development frames; the value depends on chromaticity only.
+    """
+    f = image.astype(np.float32) + 1.0
+    return (2.0 * f[..., 1] - f[..., 2] - f[..., 0]) / f.sum(axis=-1)
+
+
+def choose_seed(image: np.ndarray, config: ColourConfig | None = None) -> np.ndarray:
+    """Pick the least green of ``seed_search`` boxes along the seed rows, (H, W) bool.
+
+    The boxes have the width of ``seed_box`` and centres spread over ``seed_span``; the
+    score is the median greenness plus ``centre_penalty * |x_centre - 0.5|``.  With
+    ``seed_search == 1`` (or a grey image) this is :func:`seed_mask`.
+    """
+    cfg = config or ColourConfig()
+    h, w = image.shape[:2]
+    if cfg.seed_search <= 1 or image.ndim != 3:
+        return seed_mask((h, w), cfg)
+    x0, x1, y0, y1 = cfg.seed_box
+    half = (x1 - x0) / 2.0
+    centres = np.linspace(cfg.seed_span[0], cfg.seed_span[1], int(cfg.seed_search))
+    r0, r1 = int(y0 * h), max(int(y1 * h), int(y0 * h) + 1)
+    band = excess_green(image[r0:r1])
+    cols = np.arange(w) / max(w - 1, 1)
+    inside = np.abs(cols[None, :] - centres[:, None]) <= half
+    score = np.array([np.median(band[:, m]) if m.any() else np.inf for m in inside])
+    score = score + cfg.centre_penalty * np.abs(centres - 0.5)
+    seed = np.zeros((h, w), bool)
+    seed[r0:r1] = inside[int(np.argmin(score))][None, :]
+    return seed
+
+
+def _fill_holes(mask: np.ndarray) -> np.ndarray:
+    """Set the background pixels that are not 4-connected to the border, (H, W) uint8."""
+    inv = (mask == 0).astype(np.uint8)
+    n, lab = cv2.connectedComponents(inv, connectivity=4)
+    border = np.unique(np.concatenate([lab[0], lab[-1], lab[:, 0], lab[:, -1]]))
+    hole = np.ones(n, bool)
+    hole[border] = False
+    hole[0] = False
+    return (mask.astype(bool) | hole[lab]).astype(np.uint8)
 
 
 def colour_road(image: np.ndarray, seed: np.ndarray, allowed: np.ndarray | None = None,
@@ -122,6 +182,9 @@ def colour_road(image: np.ndarray, seed: np.ndarray, allowed: np.ndarray | None 
         sample = feat[seed][inlier]
         mu = sample.mean(axis=0)
     m = (d2 < cfg.threshold).astype(np.uint8)
+    if cfg.max_green_excess < 1.0:
+        exg = excess_green(img)
+        m &= (exg < np.median(exg[seed]) + cfg.max_green_excess).astype(np.uint8)
     if allowed is not None:
         m &= allowed.astype(np.uint8)
     m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
@@ -133,6 +196,8 @@ def colour_road(image: np.ndarray, seed: np.ndarray, allowed: np.ndarray | None 
     c = int(cfg.close_px)
     if c > 1:
         m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((c, c), np.uint8))
+    if cfg.fill_holes:
+        m = _fill_holes(m)
     if allowed is not None:
         m &= allowed.astype(np.uint8)
     conf = float(np.mean(d2[seed] < cfg.threshold))

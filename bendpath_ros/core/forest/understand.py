@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from bendpath_ros.core.forest.colour import ColourConfig, colour_road, seed_mask
+from bendpath_ros.core.forest.colour import ColourConfig, choose_seed, colour_road, seed_mask
 from bendpath_ros.core.forest.contour import ContourConfig, contour_lines
 from bendpath_ros.core.forest.evidence import EvidenceConfig, find_evidence
 from bendpath_ros.core.forest.road import (
@@ -132,14 +132,17 @@ def _largest_contour(mask: np.ndarray) -> np.ndarray:
     return c.reshape(-1, 2).astype(float)
 
 
-def understand_forest(image: np.ndarray, config: ForestConfig | None = None
-                      ) -> SceneUnderstanding:
+def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
+                      segments: np.ndarray | None = None) -> SceneUnderstanding:
     """Understand a forest road in one image (forest-road paper, Sec. 3, + cues).
 
     Parameters
     ----------
     image : (H, W) grey or (H, W, 3) BGR array, uint8 or uint16
     config : ForestConfig, optional
+    segments : (N, 4) float array, optional
+        Segments already detected on this image (full-resolution pixels, e.g. by the
+        bending method in ``auto``); detected with ``config.lines`` when None.
 
     Returns
     -------
@@ -175,7 +178,11 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None
     small = cv2.resize(bgr, (w, h), interpolation=cv2.INTER_AREA)
     tick('resize')
 
-    segments_full = detect_segments(bgr, cfg.lines)
+    if segments is None:
+        segments_full = detect_segments(bgr, cfg.lines)
+    else:
+        segments_full = np.asarray(segments, float).reshape(-1, 4)
+        segments_full = segments_full[np.all(np.isfinite(segments_full), axis=1)]
     seg = segments_full / np.array([sx, sy, sx, sy]) if len(segments_full) else np.zeros(
         (0, 4))
     tick('segments')
@@ -209,6 +216,7 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None
     seed = seed_mask((h, w), cfg.colour)
     col = None
     if cfg.use_colour and has_colour:
+        seed = choose_seed(small, cfg.colour)
         allowed = np.zeros((h, w), bool)
         allowed[int(np.ceil(horizon_y)):] = True
         col = colour_road(small, seed, allowed, cfg.colour)

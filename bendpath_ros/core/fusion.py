@@ -1,0 +1,169 @@
+"""The ``auto`` method: per-frame, confidence-weighted fusion of the two papers' evidence.
+
+Inputs are the results of the bending-path pipeline (seed 000: angle projections, Manhattan
+floor and bending surfaces, slopes) and of the forest-road pipeline (seed 001: trunks,
+contour and evidence lines, plus the colour cue).  The rule, per pixel of the path:
+
+    w_f = c_forest,   w_b = bending_weight * c_bending   (0 when below min_confidence)
+    path  <=>  (w_f * [forest says path] + w_b * [bending says path]) / (w_f + w_b) >= 1/2
+
+so where the two agree the pixel is path, where they disagree the more confident method
+wins, and with equal weights the union is kept.  A method whose confidence is below
+``min_confidence`` does not vote; when neither votes the result has confidence 0 and the
+forest mask (its best guess) is returned.  Pixels that only the bending method calls path
+keep its label (1 floor or 2 bending surface); side and overhead labels come from the
+forest result (it labels every pixel), otherwise from bending.  The slope, the motion and
+the 3D surfaces come from the bending result, the only one that estimates them.
+
+The confidence of the fused mask is the weighted mean confidence times the agreement of
+the two masks where both vote, ``(w_f c_f + w_b c_b) / (w_f + w_b) * (0.5 + 0.5 IoU)``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bendpath_ros.core.forest import ForestConfig, understand_forest
+from bendpath_ros.core.types import PATH_LABELS, Label, SceneUnderstanding
+
+
+@dataclass(frozen=True)
+class FusionConfig:
+    """Weights of the ``auto`` fusion rule."""
+
+    bending_weight: float = field(default=1.0, metadata={
+        'description': 'multiplier of the bending confidence in the vote', 'range': (0.0, 10.0)})
+    min_confidence: float = field(default=0.15, metadata={
+        'description': 'a method below this confidence does not vote', 'range': (0.0, 1.0)})
+    bending_gate: float = field(default=0.5, metadata={
+        'description': 'the bending method runs only when the forest confidence is below '
+                       'this (1 = always run both; bounds the time of auto)',
+        'range': (0.0, 1.0)})
+
+
+def _path(mask: np.ndarray) -> np.ndarray:
+    return np.isin(mask, np.array([int(v) for v in PATH_LABELS], np.uint8))
+
+
+def fuse(forest: SceneUnderstanding | None, bending: SceneUnderstanding | None,
+         config: FusionConfig | None = None) -> SceneUnderstanding:
+    """Fuse a forest and a bending result of the same frame into the ``auto`` result.
+
+    Parameters
+    ----------
+    forest, bending : SceneUnderstanding or None
+        Results for the same image (equal ``image_shape``); at least one must be given.
+    config : FusionConfig, optional
+
+    Returns
+    -------
+    SceneUnderstanding
+        ``method='auto'``; ``details['weights']`` holds ``(w_forest, w_bending)`` and
+        ``details['agreement']`` the IoU of the two path masks (NaN when one is missing).
+
+    Raises
+    ------
+    ValueError
+        When both are None or their shapes differ.
+
+    Examples
+    --------
+    >>> from bendpath_ros.core.types import SceneUnderstanding
+    >>> a = np.zeros((2, 4), np.uint8); a[:, :2] = 1
+    >>> b = np.zeros((2, 4), np.uint8); b[:, 1:3] = 2
+    >>> f = SceneUnderstanding('forest', (2, 4), a, confidence=0.9)
+    >>> g = SceneUnderstanding('bending', (2, 4), b, confidence=0.3)
+    >>> fuse(f, g).mask[0].tolist()
+    [1, 1, 0, 0]
+    """
+    cfg = config or FusionConfig()
+    t0 = time.perf_counter()
+    if forest is None and bending is None:
+        raise ValueError('fuse needs at least one of forest and bending results')
+    if forest is not None and bending is not None and tuple(forest.image_shape) != tuple(
+            bending.image_shape):
+        raise ValueError(f'fuse: image shapes differ, forest {forest.image_shape} vs '
+                         f'bending {bending.image_shape}')
+    wf = float(forest.confidence) if forest is not None else 0.0
+    wb = cfg.bending_weight * float(bending.confidence) if bending is not None else 0.0
+    wf = wf if wf >= cfg.min_confidence else 0.0
+    wb = wb if (bending is not None and bending.confidence >= cfg.min_confidence) else 0.0
+    base = forest if forest is not None else bending
+    pf = _path(forest.mask) if forest is not None else None
+    pb = _path(bending.mask) if bending is not None else None
+    agreement = float('nan')
+    if pf is not None and pb is not None:
+        union = np.logical_or(pf, pb).sum()
+        agreement = float(np.logical_and(pf, pb).sum() / union) if union else 1.0
+    if wf + wb <= 0.0:
+        mask = base.mask.copy()
+        confidence = 0.0
+    else:
+        vote = np.zeros(base.mask.shape, np.float32)
+        if pf is not None and wf > 0:
+            vote += wf * pf
+        if pb is not None and wb > 0:
+            vote += wb * pb
+        path = vote >= 0.5 * (wf + wb)
+        mask = base.mask.copy()
+        mask[_path(mask) & ~path] = Label.UNCLASSIFIED
+        if pb is not None:
+            only_b = path & pb & ~(pf if pf is not None else False)
+            mask[only_b] = bending.mask[only_b]
+        if pf is not None:
+            mask[path & pf] = Label.PATH_FLOOR
+        cf = float(forest.confidence) if forest is not None else 0.0
+        cb = float(bending.confidence) if bending is not None else 0.0
+        confidence = (wf * cf + wb * cb) / (wf + wb)
+        if wf > 0 and wb > 0:
+            confidence *= 0.5 + 0.5 * agreement
+    slope_src = bending if bending is not None else forest
+    surfaces = tuple(forest.surfaces if forest is not None else ()) + tuple(
+        bending.surfaces if bending is not None else ())
+    timings = {}
+    for r in (bending, forest):
+        if r is not None:
+            timings.update({f'{r.method}.{k}': v for k, v in r.timings_ms.items()})
+    timings['fusion'] = (time.perf_counter() - t0) * 1000.0
+    return SceneUnderstanding(
+        method='auto', image_shape=tuple(base.image_shape), mask=mask, surfaces=surfaces,
+        slope_rad=slope_src.slope_rad, motion=slope_src.motion,
+        confidence=float(np.clip(confidence, 0.0, 1.0)), segments=base.segments,
+        vanishing=(bending.vanishing if bending is not None else forest.vanishing),
+        timings_ms=timings,
+        details={'weights': (wf, wb), 'agreement': agreement,
+                 'forest': forest.details if forest is not None else None,
+                 'bending': bending.details if bending is not None else None})
+
+
+def _configs(config) -> tuple[ForestConfig, FusionConfig]:
+    """Forest and fusion configs carried by a pipeline config, or the defaults."""
+    return (getattr(config, 'forest', None) or ForestConfig(),
+            getattr(config, 'fusion', None) or FusionConfig())
+
+
+def understand_forest_method(image: np.ndarray, config) -> SceneUnderstanding:
+    """Run the ``'forest'`` method of :func:`bendpath_ros.core.pipeline.understand`."""
+    return understand_forest(image, _configs(config)[0])
+
+
+def understand_auto(image: np.ndarray, config) -> SceneUnderstanding:
+    """Run the ``'auto'`` method: forest first, bending when needed, then :func:`fuse`.
+
+    The forest pipeline runs first (it is the cheaper one on outdoor frames).  When its
+    confidence reaches ``FusionConfig.bending_gate`` the bending method cannot change the
+    vote enough to matter for the mask and is skipped, which bounds the time of ``auto``;
+    then ``slope_rad`` / ``motion`` are None.  Otherwise the bending method runs on the
+    pipeline config and both are fused.
+    """
+    from bendpath_ros.core.pipeline import METHODS  # the pipeline imports this module
+
+    fcfg, ucfg = _configs(config)
+    forest = understand_forest(image, fcfg)
+    bending = None
+    if forest.confidence < ucfg.bending_gate and 'bending' in METHODS:
+        bending = METHODS['bending'](image, config)
+    return fuse(forest, bending, ucfg)
