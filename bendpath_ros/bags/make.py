@@ -112,27 +112,39 @@ def frames_from_video(path: str | Path) -> Iterator[SourceFrame]:
         raise BagError(f'{path}: video has no readable frame')
 
 
+def _render(spec):
+    from bendpath_ros.core.synthetic import render_scene
+    scene = render_scene(spec)
+    return scene.image, float(scene.slope_rad), scene.spec.name
+
+
 def frames_from_synthetic(frames: int = 120, width: int = 640, height: int = 480,
-                          seed: int = 0, slope_deg: float = 8.0) -> Iterator[SourceFrame]:
-    """Yield the synthetic drive of :func:`bendpath_ros.core.synthetic.generate_sequence`.
+                          seed: int = 0, slope_deg: float = 8.0,
+                          workers: int = 1) -> Iterator[SourceFrame]:
+    """Yield the synthetic drive of :func:`bendpath_ros.core.synthetic.sequence_specs`.
 
     The drive goes flat, up, flat, down, bend left, bend right
     (:data:`~bendpath_ros.core.synthetic.SEQUENCE_PHASES`).  Every frame carries its exact
     true slope G and the Table 3 motion of that slope; the motion uses the advisor's
     default dead band ``AdvisorConfig.slope_enter_rad`` without hysteresis (the truth has
     no history), so the truth and the advice are judged by the same threshold.
+    ``workers`` > 1 renders frames in that many processes (same frames, same order).
     """
     from bendpath_ros.core.advisor import AdvisorConfig, table3_motion
-    from bendpath_ros.core.synthetic import SceneSpec, generate_sequence
+    from bendpath_ros.core.synthetic import SceneSpec, sequence_specs
 
     band = AdvisorConfig().slope_enter_rad
-    base = SceneSpec(width=width, height=height, seed=seed)
-    for index, scene in enumerate(generate_sequence(frames, seed=seed, slope_deg=slope_deg,
-                                                    base=base)):
-        slope = float(scene.slope_rad)
-        yield SourceFrame(scene.image, f'synthetic#{index}', slope,
-                          table3_motion(slope, 'maintain', band, band), scene.spec.name,
-                          known=True)
+    specs = sequence_specs(frames, seed=seed, slope_deg=slope_deg,
+                           base=SceneSpec(width=width, height=height, seed=seed))
+    if workers > 1:
+        import multiprocessing
+        with multiprocessing.get_context('spawn').Pool(workers) as pool:
+            rendered = list(pool.imap(_render, specs, chunksize=4))
+    else:
+        rendered = map(_render, specs)
+    for index, (image, slope, phase) in enumerate(rendered):
+        yield SourceFrame(image, f'synthetic#{index}', slope,
+                          table3_motion(slope, 'maintain', band, band), phase, known=True)
 
 
 def _normalise(image: np.ndarray, source) -> np.ndarray:

@@ -18,8 +18,12 @@ from bendpath_ros import __version__
 #: Subcommand name -> (module under bendpath_ros.cli, one-line help).
 COMMANDS: dict[str, tuple[str, str]] = {
     'vp': ('vp', 'layout vanishing points of images as JSON (no intrinsics)'),
+    'bench': ('bench', 'per-stage timing of the geometry core and pipeline, one core'),
     'bag': ('bag', 'rosbag2 / MCAP image bags: make, info, play, process (offline)'),
     'segment': ('segment', 'label masks, overlays and slopes of images (bending / forest)'),
+    'synth': ('synth', 'generated plank-path scenes with exact ground truth (for eval)'),
+    'eval': ('eval', 'score masks against ground truth, with fixed-mask baselines'),
+    'demo': ('demo', 'synthetic drive -> perceive + advise over DDS -> report and PNGs'),
 }
 
 DESCRIPTION = """\

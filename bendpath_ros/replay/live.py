@@ -1,0 +1,256 @@
+"""One live replay: nodes in their own processes, a bag played into them over DDS.
+
+Sequence of :func:`run_live`:
+
+1. start ``perceive`` and ``advise`` (:class:`~bendpath_ros.replay.processes.NodeProcess`)
+   in a ``ROS_DOMAIN_ID`` of the caller's, discovery on this machine only;
+2. in this process, one rclpy context with one node that both plays and records, spun by
+   an executor thread;
+3. wait for the graph, never a fixed sleep: the recorder has matched every output
+   topic's publisher, ``advise`` subscribes ``bendpath/slope`` and the player's image
+   publisher has matched ``perceive``;
+4. play (bag timing / rate factor, or re-stamped and looped for a fixed duration when
+   benchmarking), then wait until ``perceive`` has been quiet for ``settle_s``;
+5. read each node's resident memory, stop the nodes (SIGINT), return everything.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from bendpath_ros.bags.reader import ImageBag
+from bendpath_ros.replay.processes import NodeProcess, ros_environment
+from bendpath_ros.replay.recorder import Received
+
+#: Topics recorded by default (relative; design.md names).
+OUTPUT_TOPICS = ('bendpath/mask', 'bendpath/surfaces', 'bendpath/slope', 'cmd_vel_advice',
+                 'bendpath/motion')
+OVERLAY_TOPIC = 'bendpath/overlay'
+
+
+class LiveRunError(RuntimeError):
+    """The live run could not be set up (a node died, the graph did not match)."""
+
+
+@dataclass
+class LiveRun:
+    """Everything a live replay produced.
+
+    Attributes
+    ----------
+    published : int
+        Image messages published.
+    publish_ns : dict of int to int
+        Image header stamp (ns) -> wall time of publication, ``time.time_ns()``.
+    received : list of Received
+        Every output message, in arrival order (receive wall time, same clock).
+    rss_kib : dict of str to (int, int)
+        Node name -> (VmRSS, VmHWM) at the end of the input, KiB.
+    returncodes : dict of str to int
+        Node exit statuses after SIGINT (0 = clean shutdown).
+    play_error : str
+        Why playing stopped early ('' = the whole input was played).
+    play_s : float
+        Wall time of the playing phase, s.
+    logs : dict of str to Path
+        Node name -> its log file.
+    """
+
+    published: int = 0
+    publish_ns: dict[int, int] = field(default_factory=dict)
+    received: list[Received] = field(default_factory=list)
+    rss_kib: dict[str, tuple[int, int]] = field(default_factory=dict)
+    returncodes: dict[str, int] = field(default_factory=dict)
+    play_error: str = ''
+    play_s: float = 0.0
+    logs: dict[str, Path] = field(default_factory=dict)
+    types: dict[str, str] = field(default_factory=dict)
+
+
+def restamp(rawdata: bytes, stamp_ns: int) -> bytes:
+    """Return a CDR message (first field a Header) with ``header.stamp`` replaced.
+
+    Used when a short bag is looped for a long benchmark: every publication gets a fresh,
+    increasing stamp, so the latency is measured per message and the perception session
+    never sees time go backwards.
+    """
+    import struct
+    data = bytearray(rawdata)
+    order = '<' if data[1] & 1 else '>'
+    struct.pack_into(order + 'iI', data, 4, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
+    return bytes(data)
+
+
+def _loop_play(player, rate_hz: float, duration_s: float, should_stop) -> tuple[int, dict]:
+    """Publish the bag's messages in a loop at ``rate_hz`` for ``duration_s``, re-stamped."""
+    frames = [m.rawdata for m in player.bag]
+    publish_ns: dict[int, int] = {}
+    start = time.monotonic()
+    count = 0
+    period = 1.0 / rate_hz
+    while not should_stop():
+        due = start + count * period
+        if due - start >= duration_s:
+            break
+        delay = due - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        now = time.time_ns()
+        player.publisher.publish(restamp(frames[count % len(frames)], now))
+        publish_ns[now] = now
+        count += 1
+    return count, publish_ns
+
+
+def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
+             topic: str | None = None, rate: float = 1.0,
+             perceive_params: dict | None = None, advise_params: dict | None = None,
+             perceive_params_file: str | Path | None = None,
+             advise_params_file: str | Path | None = None,
+             record_overlay: bool = False, perceive_cpus: set[int] | None = None,
+             loop_rate_hz: float | None = None, loop_duration_s: float = 0.0,
+             settle_s: float = 1.5, match_timeout_s: float = 40.0,
+             progress: Callable[[str], None] | None = None) -> LiveRun:
+    """Replay ``bag_path`` through the real nodes and record their outputs.
+
+    Parameters
+    ----------
+    bag_path : path
+        Image bag (see :class:`~bendpath_ros.bags.reader.ImageBag`).
+    work_dir : path
+        Node logs and ROS logs go here.
+    domain_id : int
+        ``ROS_DOMAIN_ID`` of the run (nodes and this process).
+    topic : str, optional
+        Image topic of the bag when it has several.
+    rate : float
+        Bag timing factor (2 = twice as fast, 0 = as fast as possible).
+    perceive_params, advise_params : dict, optional
+        ROS parameters of the nodes (after their params files).
+    record_overlay : bool
+        Also record ``bendpath/overlay`` (perceive must publish it).
+    perceive_cpus : set of int, optional
+        Pin ``perceive`` to these CPUs.
+    loop_rate_hz, loop_duration_s : float
+        Benchmark mode: ignore the bag timing, publish its frames in a loop at
+        ``loop_rate_hz`` for ``loop_duration_s`` with fresh stamps.
+    settle_s : float
+        After the input ends, wait until no ``bendpath/slope`` arrived for this long.
+    match_timeout_s : float
+        Longest wait for discovery.
+    progress : callable, optional
+        Called with short status lines.
+
+    Raises
+    ------
+    LiveRunError
+        A node died or the graph did not match within ``match_timeout_s``; the message
+        carries the node's log tail.
+    """
+    import os
+
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from bendpath_ros.replay.player import BagPlayer, wait_for
+    from bendpath_ros.replay.recorder import TopicRecorder
+
+    say = progress or (lambda _line: None)
+    work_dir = Path(work_dir)
+    log_dir = work_dir / 'ros_log'
+    log_dir.mkdir(parents=True, exist_ok=True)
+    env = ros_environment(domain_id, log_dir)
+    os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR')})
+    bag = ImageBag(bag_path, topic)
+    run = LiveRun()
+    nodes = {
+        'perceive': NodeProcess('perceive', env, work_dir / 'perceive.log',
+                                perceive_params, perceive_params_file, cpus=perceive_cpus),
+        'advise': NodeProcess('advise', env, work_dir / 'advise.log', advise_params,
+                              advise_params_file),
+    }
+    run.logs = {name: proc.log_path for name, proc in nodes.items()}
+    context = Context()
+    rclpy.init(context=context, domain_id=int(domain_id))
+    executor = SingleThreadedExecutor(context=context)
+    node = rclpy.create_node('bendpath_replay', context=context)
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+
+    def check_nodes() -> None:
+        for name, proc in nodes.items():
+            if not proc.alive():
+                raise LiveRunError(f'{name} exited with status {proc.process.returncode}:\n'
+                                   f'{proc.log_tail()}')
+
+    try:
+        topics = OUTPUT_TOPICS + ((OVERLAY_TOPIC,) if record_overlay else ())
+        recorder = TopicRecorder(node, topics)
+        player = BagPlayer(node, bag)
+        say(f'waiting for perceive and advise (ROS_DOMAIN_ID={domain_id}) ...')
+        deadline = time.monotonic() + match_timeout_s
+
+        def matched() -> bool:
+            check_nodes()
+            return (not recorder.wait_until_matched(timeout=0.0)
+                    and node.count_subscribers('bendpath/slope') >= 2
+                    and player.publisher.get_subscription_count() >= 1)
+        if not wait_for(matched, max(deadline - time.monotonic(), 0.0), period=0.1):
+            missing = recorder.wait_until_matched(timeout=0.0)
+            raise LiveRunError(
+                f'graph did not match within {match_timeout_s:.0f} s: unmatched outputs '
+                f'{missing}, image subscribers {player.publisher.get_subscription_count()}, '
+                f'slope subscribers {node.count_subscribers("bendpath/slope")}\n'
+                + '\n'.join(f'--- {n}.log\n{p.log_tail()}' for n, p in nodes.items()))
+        say(f'playing {len(bag)} frames of {bag.topic} '
+            + (f'in a loop at {loop_rate_hz:g} Hz for {loop_duration_s:g} s'
+               if loop_rate_hz else f'at rate x{rate:g}'))
+        start = time.monotonic()
+        if loop_rate_hz:
+            run.published, run.publish_ns = _loop_play(
+                player, loop_rate_hz, loop_duration_s, lambda: any(
+                    not p.alive() for p in nodes.values()))
+        else:
+            played = player.play(rate=rate, should_stop=lambda: any(
+                not p.alive() for p in nodes.values()))
+            run.published, run.publish_ns = played.published, played.publish_ns
+            run.play_error = str(played.error) if played.error else ''
+        run.play_s = time.monotonic() - start
+        check_nodes()
+        run.rss_kib = {name: proc.rss_kib() for name, proc in nodes.items()}
+
+        # perceive's outputs end when it has worked off its last frame; advise keeps
+        # publishing (braking after its timeout), so it does not count as activity.
+        slope_topic = node.resolve_topic_name('bendpath/slope')
+
+        def quiet() -> bool:
+            slopes = [m for m in recorder.snapshot() if m.topic == slope_topic][-1:]
+            last = slopes[0].recv_ns if slopes else start_ns
+            return time.time_ns() - last > settle_s * 1e9
+        start_ns = time.time_ns()
+        wait_for(quiet, timeout=30.0, period=0.05)
+        run.received = recorder.snapshot()
+        run.types = dict(recorder.types)
+    finally:
+        for name, proc in nodes.items():
+            run.returncodes[name] = proc.stop()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        spinner.join(timeout=5.0)
+    return run
+
+
+def write_recording(run: LiveRun, path: str | Path) -> Path:
+    """Write a run's received messages as an MCAP rosbag2 bag (log time = receive time)."""
+    from bendpath_ros.bags.writer import BagWriter
+    with BagWriter(path, storage='mcap', overwrite=True) as writer:
+        for message in run.received:
+            writer.write_raw(message.topic, message.recv_ns, message.msgtype, message.rawdata)
+    return Path(path)
