@@ -1,0 +1,103 @@
+"""``bendpath synth`` + ``bendpath eval`` end to end on a tiny generated data set."""
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from bendpath_ros.cli import eval as eval_cli
+from bendpath_ros.cli.main import build_parser, main
+from bendpath_ros.evaluation.baselines import average_mask
+from bendpath_ros.evaluation.datasets import open_dataset
+from bendpath_ros.evaluation.runner import evaluate
+
+
+@pytest.fixture(scope='module')
+def synth_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp('synth')
+    assert main(['synth', '--out', str(out), '--frames', '5', '--seed', '11',
+                 '--width', '160', '--height', '120']) == 0
+    return out
+
+
+def _oracle(dataset):
+    """Build a method that returns the true labels (looked up by image content)."""
+    table = {f.load_image().tobytes(): cv2.imread(str(f.truth_path), cv2.IMREAD_GRAYSCALE)
+             for f in dataset.frames}
+    return lambda image: table[image.tobytes()]
+
+
+def test_synth_writes_the_documented_layout(synth_dir):
+    manifest = json.loads((synth_dir / 'synth.json').read_text())
+    assert manifest['frames'] == [f'f{i:06d}' for i in range(5)]
+    f0 = synth_dir / 'f000000'
+    img = cv2.imread(str(f0 / 'image.png'))
+    labels = cv2.imread(str(f0 / 'labels.png'), cv2.IMREAD_UNCHANGED)
+    assert img.shape == (120, 160, 3) and labels.shape == (120, 160)
+    assert set(np.unique(labels)) <= {0, 1, 2, 3, 4, 5}
+    truth = json.loads((f0 / 'truth.json').read_text())
+    assert {'slope_rad', 'focal_px', 'vp_path', 'camera', 'spec'} <= truth.keys()
+    ds = open_dataset(synth_dir)
+    assert ds.layout == 'synth' and ds.has_side and ds.has_slope and len(ds.frames) == 5
+    t = ds.frames[0].load_truth()
+    np.testing.assert_array_equal(t.path, np.isin(labels, [1, 2]))
+    assert t.slope_rad == pytest.approx(truth['slope_rad'])
+
+
+def test_baselines_in_the_run_match_an_independent_computation(synth_dir):
+    ds = open_dataset(synth_dir)
+    res = evaluate(ds, {'oracle': _oracle(ds)})
+    assert res.summaries[('oracle', 'path')].dataset_iou == pytest.approx(1.0)
+    assert res.summaries[('oracle', 'side')].mean_iou == pytest.approx(1.0)
+    truths = [f.load_truth() for f in ds.frames]
+    base = average_mask((t.path, None) for t in truths)
+    assert res.baselines['path'].threshold == pytest.approx(base.threshold)
+    fixed = base.mask(truths[0].shape)
+    tp = sum(int((fixed & t.path).sum()) for t in truths)
+    union = sum(int((fixed | t.path).sum()) for t in truths)
+    s = res.summaries[('average mask (in-sample)', 'path')]
+    assert s.dataset_iou == pytest.approx(tp / union)
+    loo = res.summaries[('average mask (leave-one-out)', 'path')]
+    assert loo.dataset_iou < s.dataset_iou
+    # slope truth flows through: the oracle has no slope estimate
+    assert res.slope['oracle']['n'] == 5
+    assert all(b['n_none'] == b['n'] for b in res.slope['oracle']['by_range'])
+    # parallel workers give the same scores
+    res2 = evaluate(ds, {'oracle': _oracle(ds)}, jobs=2)
+    assert [f['scores'] for f in res2.frames] == [f['scores'] for f in res.frames]
+
+
+def test_eval_cli_writes_table_json_and_contact_sheet(synth_dir, tmp_path):
+    out = tmp_path / 'ev'
+    args = build_parser(only='eval').parse_args(['eval', str(synth_dir), '--out', str(out),
+                                                 '--quiet'])
+    ds = open_dataset(synth_dir)
+    empty = {'empty': lambda image: np.zeros(image.shape[:2], np.uint8)}
+    assert eval_cli.run(args, methods={'oracle': _oracle(ds), **empty}) == 0
+    md = (out / 'eval.md').read_text()
+    for row in ('| oracle |', '| empty |', 'average mask (in-sample), t=',
+                'average mask (leave-one-out), t=', 'bottom trapezoid', '## side',
+                '## slope'):
+        assert row in md
+    js = json.loads((out / 'eval.json').read_text())
+    assert len(js['frames']) == 5
+    assert js['summaries']['oracle|path']['dataset_iou'] == pytest.approx(1.0)
+    assert js['summaries']['empty|path']['dataset_iou'] == pytest.approx(0.0)
+    sheet = cv2.imread(str(out / 'contact_sheet.png'))
+    assert sheet is not None and sheet.shape[0] >= 3 * 100
+
+
+def test_eval_cli_runs_the_pipeline_and_reports_bad_input(synth_dir, tmp_path):
+    out = tmp_path / 'ev2'
+    assert main(['eval', str(synth_dir), '--method', 'bending', '--limit', '2', '--out',
+                 str(out), '--quiet']) == 0
+    js = json.loads((out / 'eval.json').read_text())
+    assert len(js['frames']) == 2 and js['methods'] == ['bending']
+    assert main(['eval', str(tmp_path / 'nowhere'), '--out', str(out), '--quiet']) == 2
+    boom = {'boom': lambda image: 1 / 0}
+    args = build_parser(only='eval').parse_args(['eval', str(synth_dir), '--out',
+                                                 str(tmp_path / 'ev3'), '--quiet'])
+    assert eval_cli.run(args, methods=boom) == 1
+    js = json.loads((tmp_path / 'ev3' / 'eval.json').read_text())
+    assert 'ZeroDivisionError' in js['frames'][0]['errors']['boom']
