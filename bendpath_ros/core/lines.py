@@ -34,10 +34,12 @@ __all__ = [
 class LineConfig:
     """Parameters of line-segment detection.
 
-    The order of operations is: grey conversion, downscaling to ``max_side``, LSD,
-    rescaling to full resolution, dropping segments shorter than ``min_length``, ranking by
-    length (longest first), keeping the ``ceil(lambda_l * N)`` longest (Fig. 8), then the
-    hard cap ``max_segments``.
+    The order of operations is: grey conversion, reduction to the working resolution
+    ``max_side`` (by LSD's own Gaussian subsampling down to ``lsd_scale``, by INTER_AREA
+    resizing before it when more is needed; LSD always subsamples by at least 0.8, its
+    anti-aliasing default), LSD, coordinates back in full resolution, dropping segments
+    shorter than ``min_length``, ranking by length (longest first), keeping the
+    ``ceil(lambda_l * N)`` longest (Fig. 8), then the hard cap ``max_segments``.
     """
 
     lambda_l: float = field(default=1.0, metadata={
@@ -47,16 +49,25 @@ class LineConfig:
     max_segments: int = field(default=600, metadata={
         'description': 'hard cap on the number of segments returned (longest kept)',
         'range': (0, 20000)})
-    max_side: int = field(default=400, metadata={
-        'description': 'the image is downscaled (INTER_AREA) so that max(H, W) <= max_side '
-                       'before LSD; bounds the time of any input size',
+    max_side: int = field(default=320, metadata={
+        'description': 'working resolution of LSD: max(H, W) is brought down to this '
+                       '(LSD Gaussian subsampling, INTER_AREA beyond lsd_scale); bounds '
+                       'the time of any input size',
         'range': (32, 8192)})
     min_length: float = field(default=8.0, metadata={
         'description': 'segments shorter than this (full-resolution pixels) are dropped',
         'range': (0.0, 1000.0)})
-    lsd_scale: float = field(default=0.8, metadata={
-        'description': 'internal Gaussian scale of LSD (OpenCV default 0.8)',
+    lsd_scale: float = field(default=0.5, metadata={
+        'description': 'smallest Gaussian subsampling factor LSD applies itself (OpenCV '
+                       'default 0.8); larger reductions are done by INTER_AREA first',
         'range': (0.1, 1.0)})
+
+    lsd_quant: float = field(default=4.0, metadata={
+        'description': 'LSD gradient quantisation bound; larger ignores weak gradients and '
+                       'runs faster (OpenCV default 2.0)',
+        'range': (0.5, 20.0)})
+    lsd_refine: bool = field(default=True, metadata={
+        'description': 'LSD_REFINE_STD (split curved segments) instead of LSD_REFINE_NONE'})
 
     def __post_init__(self) -> None:
         if not 0.0 <= float(self.lambda_l) <= 1.0:
@@ -73,18 +84,22 @@ class LineConfig:
 
 # --------------------------------------------------------------------------- detection
 
-_DETECTORS: dict[float, object] = {}
+_DETECTORS: dict[tuple, object] = {}
 
 
-def _detector(scale: float):
+def _detector(scale: float, quant: float = 2.0, refine: bool = True):
     """Return a cached LSD (or FLD fallback) instance; raise RuntimeError if none exists."""
-    if scale in _DETECTORS:
-        return _DETECTORS[scale]
+    key = (scale, quant, refine)
+    if key in _DETECTORS:
+        return _DETECTORS[key]
+    if len(_DETECTORS) > 32:  # many image sizes: keep the cache bounded
+        _DETECTORS.clear()
     errors = []
     det = None
     if hasattr(cv2, 'createLineSegmentDetector'):
         try:
-            det = cv2.createLineSegmentDetector(cv2.LSD_REFINE_STD, scale)
+            mode = cv2.LSD_REFINE_STD if refine else cv2.LSD_REFINE_NONE
+            det = cv2.createLineSegmentDetector(mode, scale, 0.6, quant)
             det.detect(np.zeros((16, 16), np.uint8))
         except cv2.error as exc:  # OpenCV 4.1-4.5.0: LSD removed for licence reasons
             errors.append(f'cv2.createLineSegmentDetector: {exc}')
@@ -100,7 +115,7 @@ def _detector(scale: float):
             'no line segment detector in this OpenCV build (%s): need LSD '
             '(cv2.createLineSegmentDetector, OpenCV >= 4.5.1) or cv2.ximgproc '
             '(opencv-contrib). %s' % (cv2.__version__, '; '.join(errors)))
-    _DETECTORS[scale] = det
+    _DETECTORS[key] = det
     return det
 
 
@@ -176,8 +191,12 @@ def detect_segments(image: np.ndarray, config: LineConfig | None = None) -> np.n
     -----
     ``lambda_l`` (Fig. 8 of the paper) is read as the fraction of segments kept, ranked
     by length: the paper tunes it between 0 (no line) and 1 (all lines) and long segments
-    are the reliable ones.  Coordinates found on the downscaled image are mapped back with
-    the pixel-centre convention ``x_full = (x + 0.5) * W / w - 0.5``.
+    are the reliable ones.  LSD maps its own subsampling back itself; coordinates found on
+    an INTER_AREA-resized image are mapped back with the pixel-centre convention
+    ``x_full = (x + 0.5) * W / w - 0.5``.  The defaults (working side 320, LSD
+    subsampling 0.5, gradient quantisation 4) were chosen on yud-dev for accuracy per
+    millisecond: LSD's Gaussian subsampling of the full image gives more accurate
+    segments than resizing first at the same working resolution.
 
     Examples
     --------
@@ -190,17 +209,21 @@ def detect_segments(image: np.ndarray, config: LineConfig | None = None) -> np.n
     h, w = grey.shape[:2]
     if h < 4 or w < 4 or cfg.lambda_l <= 0.0 or cfg.max_segments == 0:
         return np.zeros((0, 4))
-    s = min(1.0, cfg.max_side / max(h, w))
-    if s < 1.0:
-        sw, sh = max(4, round(w * s)), max(4, round(h * s))
+    total = min(1.0, cfg.max_side / max(h, w))
+    # LSD subsamples by at most 1 / lsd_scale itself and never skips its anti-aliasing
+    # Gaussian entirely (0.8, the OpenCV default, for images already small enough)
+    lsd_scale = round(min(max(total, float(cfg.lsd_scale)), max(0.8, float(cfg.lsd_scale))), 3)
+    pre = total / lsd_scale
+    if pre < 0.999:
+        sw, sh = max(4, round(w * pre)), max(4, round(h * pre))
         small = cv2.resize(grey, (sw, sh), interpolation=cv2.INTER_AREA)
     else:
         sw, sh, small = w, h, grey
-    raw = _detector(float(cfg.lsd_scale)).detect(small)
+    raw = _detector(lsd_scale, float(cfg.lsd_quant), bool(cfg.lsd_refine)).detect(small)
     seg = _as_segments(raw[0] if isinstance(raw, tuple) else raw)
     if seg.shape[0] == 0:
         return seg
-    if s < 1.0:
+    if pre < 0.999:
         fx, fy = w / sw, h / sh
         seg = (seg + 0.5) * np.array([fx, fy, fx, fy]) - 0.5
     return filter_segments(seg, cfg)

@@ -93,6 +93,15 @@ class VanishingConfig:
         'description': 'a Manhattan triplet needs a direction within this angle of the image '
                        'vertical (camera roll/pitch bound)',
         'range': (0.0, 90.0)})
+    length_power: float = field(default=1.0, metadata={
+        'description': 'least-squares weight of a segment is length**length_power (2 = '
+                       'inverse angular variance of a segment with pixel-noise endpoints)',
+        'range': (0.0, 3.0)})
+    inlier_px: float = field(default=0.0, metadata={
+        'description': 'refinement inliers also need the endpoint distance (length / 2) * '
+                       'sin(theta) below this many pixels (0 = angle only); never tighter '
+                       'than 0.25 degrees',
+        'range': (0.0, 20.0)})
     refine_iterations: int = field(default=3, metadata={
         'description': 'least-squares refinement rounds on the inliers',
         'range': (0, 20)})
@@ -159,14 +168,34 @@ def angular_residuals(vps: np.ndarray, midpoints: np.ndarray,
     -------
     (K, N) array in [0, 1]; 1 where the point coincides with the midpoint (undefined).
     """
-    v = np.asarray(vps, dtype=np.float64).reshape(-1, 3)
-    tx = v[:, 0, None] - v[:, 2, None] * midpoints[None, :, 0]
-    ty = v[:, 1, None] - v[:, 2, None] * midpoints[None, :, 1]
-    nt = np.hypot(tx, ty)
-    cross = np.abs(directions[None, :, 0] * ty - directions[None, :, 1] * tx)
+    mid = np.asarray(midpoints, dtype=np.float64).reshape(-1, 2)
+    u = np.asarray(directions, dtype=np.float64).reshape(-1, 2)
+    lines = np.stack([-u[:, 1], u[:, 0], u[:, 1] * mid[:, 0] - u[:, 0] * mid[:, 1]], 1)
+    return np.sqrt(_sin2(np.asarray(vps, dtype=np.float64).reshape(-1, 3), lines,
+                         _mid_quadric(mid)))
+
+
+def _mid_quadric(mid: np.ndarray) -> np.ndarray:
+    """``(N, 4)`` rows ``[1, -2 m_x, -2 m_y, |m|^2]`` so that ``|v_xy - v_w m|^2`` is a dot."""
+    return np.stack([np.ones(len(mid)), -2 * mid[:, 0], -2 * mid[:, 1],
+                     mid[:, 0] ** 2 + mid[:, 1] ** 2], axis=1)
+
+
+def _sin2(v: np.ndarray, lines: np.ndarray, mq: np.ndarray) -> np.ndarray:
+    """Squared sine of the angular residual, ``(K, N)``, as two matrix products.
+
+    With unit-normal lines ``l_i`` through the segments, ``l_i . v`` equals the cross
+    product of the segment direction with ``v_xy - v_w m_i``, so ``sin^2 theta =
+    (l_i . v)^2 / |v_xy - v_w m_i|^2``; both are BLAS products instead of broadcasts.
+    """
+    c = v @ lines.T
+    vq = np.stack([v[:, 0] ** 2 + v[:, 1] ** 2, v[:, 0] * v[:, 2], v[:, 1] * v[:, 2],
+                   v[:, 2] ** 2], axis=1)
+    nt2 = vq @ mq.T
+    ok = nt2 > 1e-18 * np.maximum(1.0, np.sum(v * v, axis=1))[:, None]
     with np.errstate(divide='ignore', invalid='ignore'):
-        s = cross / nt
-    return np.where(nt > 1e-12, np.minimum(s, 1.0), 1.0)
+        s2 = np.where(ok, c * c / np.where(ok, nt2, 1.0), 1.0)
+    return np.minimum(s2, 1.0)
 
 
 def vp_directions(vps: np.ndarray, focal: float) -> np.ndarray:
@@ -197,7 +226,7 @@ def default_vanishing_points(image_shape, n_segments: int = 0) -> VanishingPoint
 
 
 def _refit(lines: np.ndarray, mid: np.ndarray, length: np.ndarray, v0: np.ndarray,
-           mask: np.ndarray) -> np.ndarray:
+           mask: np.ndarray, power: float = 1.0) -> np.ndarray:
     """IRLS least-squares re-estimate of several points at once.
 
     ``lines`` (N, 3) unit-normal lines, ``v0`` (K, 3) current points, ``mask`` (K, N)
@@ -207,7 +236,7 @@ def _refit(lines: np.ndarray, mid: np.ndarray, length: np.ndarray, v0: np.ndarra
     tx = v0[:, 0, None] - v0[:, 2, None] * mid[None, :, 0]
     ty = v0[:, 1, None] - v0[:, 2, None] * mid[None, :, 1]
     d2 = np.maximum(tx * tx + ty * ty, 1e-12)
-    wgt = np.where(mask, length[None, :] / d2, 0.0)
+    wgt = np.where(mask, (length ** power)[None, :] / d2, 0.0)
     a = np.einsum('kn,ni,nj->kij', wgt, lines, lines)
     _, vecs = np.linalg.eigh(a)
     v = vecs[:, :, 0]
@@ -319,13 +348,15 @@ def estimate_vanishing_points(segments: np.ndarray, image_shape,
     # 2. length-weighted angular consensus
     sin_t = math.sin(math.radians(cfg.hypothesis_angle_deg))
     sin_in = math.sin(math.radians(cfg.inlier_angle_deg))
-    res = angular_residuals(hyp, mid, u)
-    kern = np.maximum(0.0, 1.0 - (res / sin_t) ** 2) * ln[None, :]
+    mq = _mid_quadric(mid)
+    st2, si2 = sin_t ** 2, sin_in ** 2
+    res2 = _sin2(hyp, lines, mq)
+    kern = np.maximum(0.0, 1.0 - res2 / st2) * ln[None, :]
     score = kern.sum(axis=1)
 
     # 3. distinct candidates by greedy inlier-overlap suppression
-    inl = ((res < sin_t) * ln[None, :]).astype(np.float32)
-    inl_bin = (res < sin_t).astype(np.float32)
+    inl_bin = (res2 < st2).astype(np.float32)
+    inl = inl_bin * ln[None, :].astype(np.float32)
     own = inl.sum(axis=1) + 1e-12
     alive = score > 0
     cand = []
@@ -346,7 +377,7 @@ def estimate_vanishing_points(segments: np.ndarray, image_shape,
     tilt_cos = math.cos(math.radians(cfg.max_vertical_tilt_deg))
     best_trip = None
     if len(focal):
-        k3 = np.maximum(0.0, 1.0 - (angular_residuals(v3s, mid, u) / sin_t) ** 2) * ln
+        k3 = np.maximum(0.0, 1.0 - _sin2(v3s, lines, mq) / st2) * ln
         tscore = np.maximum(np.maximum(ck[pa], ck[pb]), k3).sum(axis=1)
         # camera directions (x, y, f w) of the three points under each focal
         dirs = _unit(np.stack([np.stack([cv[pa][:, 0], cv[pa][:, 1], focal * cv[pa][:, 2]], 1),
@@ -359,17 +390,22 @@ def estimate_vanishing_points(segments: np.ndarray, image_shape,
             best_trip = (np.stack([cv[pa[j]], cv[pb[j]], v3s[j]]), float(focal[j]))
 
     if best_trip is None:
-        return _single_point_result(cv[0], ck[0], res[cand[0]] < sin_in, order, n_all,
+        return _single_point_result(cv[0], ck[0], res2[cand[0]] < si2, order, n_all,
                                     ln, t, h, w, cfg)
 
     trip, f = best_trip
     # 5. least-squares refinement on inliers
+    if cfg.inlier_px > 0:
+        thr2 = np.clip((2.0 * cfg.inlier_px / s / ln) ** 2,
+                       math.sin(math.radians(0.25)) ** 2, si2)
+    else:
+        thr2 = np.full(n, si2)
     for _ in range(cfg.refine_iterations):
-        r3 = angular_residuals(trip, mid, u)
+        r3 = _sin2(trip, lines, mq)
         assign = np.argmin(r3, axis=0)
-        mask = (np.arange(3)[:, None] == assign[None, :]) & (r3.min(axis=0) < sin_in)
+        mask = (np.arange(3)[:, None] == assign[None, :]) & (r3.min(axis=0) < thr2)
         counts = mask.sum(axis=1)
-        refit = _refit(lines, mid, ln, trip, mask)
+        refit = _refit(lines, mid, ln, trip, mask, cfg.length_power)
         good = counts >= cfg.min_inliers
         trip = np.where(good[:, None], refit, trip)
         f_new = _estimate_focal(trip, cfg)
@@ -379,9 +415,9 @@ def estimate_vanishing_points(segments: np.ndarray, image_shape,
             k = int(np.flatnonzero(~good)[0])
             a, b = [i for i in range(3) if i != k]
             trip[k] = _complete_third(trip[a], trip[b], np.array(f))
-    r3 = angular_residuals(trip, mid, u)
+    r3 = _sin2(trip, lines, mq)
     assign = np.argmin(r3, axis=0)
-    inlier = r3.min(axis=0) < sin_in
+    inlier = r3.min(axis=0) < si2
     counts = np.array([np.sum(inlier & (assign == k)) for k in range(3)])
     explained = float(ln[inlier].sum() / ln.sum())
     f_est = _estimate_focal(trip, cfg)
@@ -399,7 +435,7 @@ def estimate_vanishing_points(segments: np.ndarray, image_shape,
     conf = _confidence(explained, counts, cfg)
 
     # extra non-Manhattan points among the candidates (e.g. bending structures)
-    extra = _extra_points(cv, res[cand], inlier, lines, mid, ln, u, trip, sin_in, cfg)
+    extra = _extra_points(cv, res2[cand], inlier, lines, mid, ln, mq, si2, cfg)
     all_norm = np.concatenate([trip, extra], axis=0)
 
     # segment assignment for every input segment (Manhattan first, then extras)
@@ -468,7 +504,7 @@ def _confidence(explained: float, counts: np.ndarray, cfg: VanishingConfig) -> f
     return float(np.clip(c1 * c2, 0.0, 1.0))
 
 
-def _extra_points(cv, res_c, manhattan_inlier, lines, mid, ln, u, trip, sin_in, cfg):
+def _extra_points(cv, res2_c, manhattan_inlier, lines, mid, ln, mq, si2, cfg):
     if cfg.max_extra_vps <= 0:
         return np.zeros((0, 3))
     free = ~manhattan_inlier
@@ -476,12 +512,12 @@ def _extra_points(cv, res_c, manhattan_inlier, lines, mid, ln, u, trip, sin_in, 
     for k in range(cv.shape[0]):
         if len(out) >= cfg.max_extra_vps:
             break
-        mask = (res_c[k] < sin_in) & free
+        mask = (res2_c[k] < si2) & free
         if mask.sum() < cfg.extra_min_inliers:
             continue
         v = _refit(lines, mid, ln, cv[k:k + 1], mask[None, :])[0]
         out.append(v)
-        free = free & ~(angular_residuals(v[None], mid, u)[0] < sin_in)
+        free = free & ~(_sin2(v[None], lines, mq)[0] < si2)
     return np.array(out).reshape(-1, 3)
 
 

@@ -1,0 +1,305 @@
+"""``bendpath bench``: per-stage timing of the geometry core (and the pipeline if present).
+
+Single-threaded by design (``OMP_NUM_THREADS=1`` and friends are set before numpy is
+imported, and ``cv2.setNumThreads(1)``), so that the figures describe one core.  Stages:
+``lines`` (:func:`~bendpath_ros.core.lines.detect_segments`), ``vanishing``
+(:func:`~bendpath_ros.core.vanishing.estimate_vanishing_points`), ``angle_projections``
+(:func:`~bendpath_ros.core.angle_projections.find_angle_projections`) and their sum
+``geometry``.  When :mod:`bendpath_ros.core.pipeline` exists, ``understand`` is timed too
+and its ``SceneUnderstanding.timings_ms`` are reported per stage (``pipeline.*`` rows).
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS'):
+    os.environ.setdefault(_var, '1')
+
+import argparse  # noqa: E402
+import importlib  # noqa: E402
+import importlib.util  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable, Sequence  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from bendpath_ros.core.angle_projections import (  # noqa: E402
+    AngleProjectionConfig,
+    find_angle_projections,
+)
+from bendpath_ros.core.lines import LineConfig, detect_segments  # noqa: E402
+from bendpath_ros.core.vanishing import VanishingConfig, estimate_vanishing_points  # noqa: E402
+
+DESCRIPTION = """\
+Time the geometry stages (line segments, vanishing points, angle projections) per frame,
+single-threaded: median and p95 milliseconds, segments and corner pairs per frame, at the
+input size and at 640x480.  Default input: generated Manhattan scenes; --images DIR for
+real ones.  --scaling adds the growth with image size (320x240 to 1920x1080) and with the
+number of segments (100 to 5000).  If bendpath_ros.core.pipeline exists, understand() is
+timed as well (disable with --geometry-only).
+"""
+
+SCALING_SIZES = ((320, 240), (640, 480), (1024, 576), (1280, 720), (1920, 1080))
+SCALING_SEGMENTS = (100, 300, 1000, 3000, 5000)
+
+
+def register(subparsers, name: str = 'bench', summary: str = '') -> None:
+    """Add the ``bench`` subcommand to ``subparsers``."""
+    p = subparsers.add_parser(name, help=summary, description=DESCRIPTION,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--images', metavar='DIR', help='folder of real images (default: generated)')
+    p.add_argument('--count', type=int, default=24,
+                   help='generated images / at most this many real ones (default %(default)s)')
+    p.add_argument('--repeat', type=int, default=3,
+                   help='passes over the image set (default %(default)s)')
+    p.add_argument('--scaling', action='store_true',
+                   help='also time image sizes 320x240..1920x1080 and 100..5000 segments')
+    p.add_argument('--geometry-only', action='store_true',
+                   help='do not time bendpath_ros.core.pipeline.understand')
+    p.add_argument('--json', metavar='FILE', help='also write the figures as JSON')
+    p.set_defaults(func=run)
+
+
+# --------------------------------------------------------------------------- inputs
+
+def generated_images(count: int, width: int = 640, height: int = 480) -> list[np.ndarray]:
+    """Synthetic Manhattan scenes (corridor, boxes, plane; varied camera), seeded."""
+    from bendpath_ros.evaluation.vp_scenes import render_scene, rotation
+
+    kinds = ('corridor', 'boxes', 'plane')
+    rng = np.random.default_rng(0)
+    out = []
+    for i in range(count):
+        rot = rotation(rng.uniform(-25, 25), rng.uniform(-8, 8), rng.uniform(-4, 4))
+        f = rng.uniform(0.7, 1.3) * max(width, height)
+        out.append(render_scene(kinds[i % 3], width, height, f, rot, seed=i).image)
+    return out
+
+
+def real_images(folder: str, count: int) -> list[np.ndarray]:
+    """Up to ``count`` images of ``folder`` (sorted); raise ValueError if there are none."""
+    from bendpath_ros.cli.vp import list_images, read_image
+
+    paths = list_images([folder])[:count]
+    if not paths:
+        raise ValueError(f'{folder}: no images')
+    return [read_image(p) for p in paths]
+
+
+# --------------------------------------------------------------------------- timing
+
+def _stats(values: Sequence[float]) -> dict[str, float]:
+    v = np.asarray(values, dtype=np.float64)
+    if v.size == 0:
+        return {'median': float('nan'), 'p95': float('nan')}
+    return {'median': float(np.median(v)), 'p95': float(np.percentile(v, 95))}
+
+
+def time_geometry(images: Sequence[np.ndarray], repeat: int,
+                  line_cfg: LineConfig | None = None, vp_cfg: VanishingConfig | None = None,
+                  ap_cfg: AngleProjectionConfig | None = None) -> dict:
+    """Per-stage milliseconds (median, p95) and per-frame counts over ``images``."""
+    ms: dict[str, list[float]] = {'lines': [], 'vanishing': [], 'angle_projections': [],
+                                  'geometry': []}
+    n_seg, n_pairs, n_manh = [], [], []
+    for _ in range(max(1, repeat)):
+        for img in images:
+            t0 = time.perf_counter()
+            seg = detect_segments(img, line_cfg)
+            t1 = time.perf_counter()
+            vp = estimate_vanishing_points(seg, img.shape, vp_cfg)
+            t2 = time.perf_counter()
+            ap = find_angle_projections(seg, vp, ap_cfg)
+            t3 = time.perf_counter()
+            ms['lines'].append(1e3 * (t1 - t0))
+            ms['vanishing'].append(1e3 * (t2 - t1))
+            ms['angle_projections'].append(1e3 * (t3 - t2))
+            ms['geometry'].append(1e3 * (t3 - t0))
+            n_seg.append(len(seg))
+            n_pairs.append(len(ap))
+            n_manh.append(int(np.sum(ap.manhattan)))
+    return {'stages_ms': {k: _stats(v) for k, v in ms.items()},
+            'segments_per_frame': float(np.median(n_seg)),
+            'corner_pairs_per_frame': float(np.median(n_pairs)),
+            'manhattan_pairs_per_frame': float(np.median(n_manh)),
+            'frames': len(images), 'repeat': max(1, repeat),
+            'size': [int(images[0].shape[1]), int(images[0].shape[0])] if images else None}
+
+
+def pipeline_understand() -> Callable | None:
+    """``bendpath_ros.core.pipeline.understand`` if that module exists, else None."""
+    if importlib.util.find_spec('bendpath_ros.core.pipeline') is None:
+        return None
+    module = importlib.import_module('bendpath_ros.core.pipeline')
+    return getattr(module, 'understand', None)
+
+
+def time_pipeline(understand: Callable, images: Sequence[np.ndarray], repeat: int) -> dict:
+    """Wall time of ``understand(image)`` and its per-stage ``timings_ms``."""
+    total: list[float] = []
+    stages: dict[str, list[float]] = {}
+    for _ in range(max(1, repeat)):
+        for img in images:
+            t0 = time.perf_counter()
+            result = understand(img)
+            total.append(1e3 * (time.perf_counter() - t0))
+            for k, v in dict(getattr(result, 'timings_ms', {}) or {}).items():
+                stages.setdefault(str(k), []).append(float(v))
+    out = {f'pipeline.{k}': _stats(v) for k, v in stages.items()}
+    out['pipeline.total'] = _stats(total)
+    return out
+
+
+def _manhattan_segments(n: int, width: int, height: int, seed: int = 0) -> np.ndarray:
+    """``n`` segments: 70% towards three Manhattan vanishing points, 30% random."""
+    rng = np.random.default_rng(seed)
+    vps = np.array([[width * 0.55, height * 0.45], [-3 * width, height * 0.5],
+                    [width * 0.5, 8 * height]])
+    m = int(0.7 * n)
+    p0 = rng.uniform([0, 0], [width, height], (m, 2))
+    target = vps[rng.integers(0, 3, m)]
+    d = target - p0
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    ln = rng.uniform(10, 80, (m, 1))
+    man = np.c_[p0, p0 + ln * d] + rng.normal(0, 0.3, (m, 4))
+    r0 = rng.uniform([0, 0], [width, height], (n - m, 2))
+    ang = rng.uniform(0, np.pi, n - m)
+    rnd = np.c_[r0, r0 + rng.uniform(10, 80, (n - m, 1)) * np.c_[np.cos(ang), np.sin(ang)]]
+    seg = np.concatenate([man, rnd])
+    return seg[rng.permutation(n)]
+
+
+def time_segment_scaling(repeat: int) -> list[dict]:
+    """Vanishing points and angle projections vs the number of segments (640x480).
+
+    Reported twice: with the default caps (time must saturate) and with the VP segment cap
+    lifted to 5000 (time must grow linearly, never quadratically).
+    """
+    rows = []
+    uncapped = VanishingConfig(max_segments=5000)
+    for n in SCALING_SEGMENTS:
+        seg = _manhattan_segments(n, 640, 480, seed=n)
+        row = {'segments': n}
+        for label, cfg in (('vanishing', None), ('vanishing_uncapped', uncapped)):
+            times = []
+            for _ in range(max(3, repeat)):
+                t0 = time.perf_counter()
+                vp = estimate_vanishing_points(seg, (480, 640), cfg)
+                times.append(1e3 * (time.perf_counter() - t0))
+            row[label] = _stats(times)
+        times, pairs = [], 0
+        for _ in range(max(3, repeat)):
+            t0 = time.perf_counter()
+            ap = find_angle_projections(seg, vp)
+            times.append(1e3 * (time.perf_counter() - t0))
+            pairs = len(ap)
+        row['angle_projections'] = _stats(times)
+        row['corner_pairs'] = pairs
+        rows.append(row)
+    return rows
+
+
+def time_size_scaling(repeat: int, count: int) -> list[dict]:
+    """Geometry stages vs image size, same generated scenes rendered at each size."""
+    rows = []
+    for w, h in SCALING_SIZES:
+        imgs = generated_images(count, w, h)
+        res = time_geometry(imgs, repeat)
+        rows.append({'size': [w, h], **res})
+        # the full-resolution line detector, to show the cost the working resolution saves
+        full = LineConfig(max_side=max(w, h), lsd_scale=0.8, lsd_quant=2.0)
+        times = []
+        for img in imgs[:max(1, count // 2)]:
+            t0 = time.perf_counter()
+            detect_segments(img, full)
+            times.append(1e3 * (time.perf_counter() - t0))
+        rows[-1]['lines_full_resolution_ms'] = _stats(times)
+    return rows
+
+
+# --------------------------------------------------------------------------- output
+
+def _fmt_table(title: str, res: dict) -> str:
+    lines = [f'### {title}  ({res["frames"]} frames x {res["repeat"]}, '
+             f'{res["size"][0]}x{res["size"][1]})', '',
+             '| stage | median ms | p95 ms |', '|---|---:|---:|']
+    for k, v in res['stages_ms'].items():
+        lines.append(f'| {k} | {v["median"]:.2f} | {v["p95"]:.2f} |')
+    for k, v in res.get('pipeline', {}).items():
+        lines.append(f'| {k} | {v["median"]:.2f} | {v["p95"]:.2f} |')
+    lines.append('')
+    lines.append(f'segments/frame {res["segments_per_frame"]:.0f}, corner pairs/frame '
+                 f'{res["corner_pairs_per_frame"]:.0f} (Manhattan '
+                 f'{res["manhattan_pairs_per_frame"]:.0f})')
+    return '\n'.join(lines)
+
+
+def run(args) -> int:
+    """Run ``bendpath bench``; return 0 on success."""
+    cv2.setNumThreads(1)
+    threads_note = {k: os.environ.get(k) for k in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS')}
+    try:
+        images = (real_images(args.images, args.count) if args.images
+                  else generated_images(args.count))
+    except ValueError as exc:
+        print(f'bendpath bench: {exc}', file=sys.stderr)
+        return 2
+    understand = None if args.geometry_only else pipeline_understand()
+    report: dict = {'threads': threads_note, 'cv2_threads': cv2.getNumThreads(),
+                    'opencv': cv2.__version__,
+                    'source': args.images or 'generated Manhattan scenes'}
+    std = [cv2.resize(im, (640, 480), interpolation=cv2.INTER_AREA) for im in images]
+    sets = [('input size', images), ('640x480', std)]
+    out_text = [f'# bendpath bench ({report["source"]}; OpenCV {cv2.__version__}; '
+                f'1 thread)']
+    for label, imgs in sets:
+        res = time_geometry(imgs, args.repeat)
+        if understand is not None:
+            try:
+                res['pipeline'] = time_pipeline(understand, imgs, args.repeat)
+            except Exception as exc:  # a stage under construction must not hide the rest
+                res['pipeline_error'] = f'{type(exc).__name__}: {exc}'
+        report[label] = res
+        out_text.append(_fmt_table(label, res))
+        if 'pipeline_error' in res:
+            out_text.append(f'pipeline not timed: {res["pipeline_error"]}')
+    if args.scaling:
+        sizes = time_size_scaling(args.repeat, max(3, min(args.count, 9)))
+        report['size_scaling'] = sizes
+        rows = ['### growth with image size (generated scenes, median ms)', '',
+                '| size | lines | vanishing | angle proj. | geometry | LSD full-res '
+                '| segments |', '|---|---:|---:|---:|---:|---:|---:|']
+        for r in sizes:
+            s = r['stages_ms']
+            rows.append(
+                f'| {r["size"][0]}x{r["size"][1]} | {s["lines"]["median"]:.2f} | '
+                f'{s["vanishing"]["median"]:.2f} | {s["angle_projections"]["median"]:.2f} | '
+                f'{s["geometry"]["median"]:.2f} | '
+                f'{r["lines_full_resolution_ms"]["median"]:.2f} | '
+                f'{r["segments_per_frame"]:.0f} |')
+        segs = time_segment_scaling(args.repeat)
+        report['segment_scaling'] = segs
+        out_text.append('\n'.join(rows))
+        cap = VanishingConfig().max_segments
+        rows = ['### growth with segment count (640x480, median ms)', '',
+                f'| segments | vanishing (cap {cap}) | vanishing (no cap) | '
+                'angle proj. | corner pairs |', '|---:|---:|---:|---:|---:|']
+        for r in segs:
+            rows.append(
+                f'| {r["segments"]} | {r["vanishing"]["median"]:.2f} | '
+                f'{r["vanishing_uncapped"]["median"]:.2f} | '
+                f'{r["angle_projections"]["median"]:.2f} | {r["corner_pairs"]} |')
+        out_text.append('\n'.join(rows))
+    print('\n\n'.join(out_text))
+    if args.json:
+        try:
+            Path(args.json).write_text(json.dumps(report, indent=1) + '\n')
+        except OSError as exc:
+            print(f'bendpath bench: cannot write {args.json}: {exc}', file=sys.stderr)
+            return 1
+    return 0
