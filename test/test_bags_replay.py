@@ -1,0 +1,115 @@
+"""End to end: a generated bag through both REAL nodes in separate processes over DDS.
+
+``perceive`` and ``advise`` run as their own processes (the installed ``ros2 run``
+launchers when present), discovery on the loopback only, ROS_DOMAIN_ID 61 (this file's),
+ROS_LOG_DIR in tmp.  The bag is played after the graph has matched (no fixed sleeps).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message
+
+from bendpath_ros.bags.make import frames_from_synthetic, make_bag
+from bendpath_ros.bags.process import ProcessOptions, process_bag
+from bendpath_ros.bags.reader import ImageBag, cdr_header_stamp_ns
+from bendpath_ros.bags.truth import read_truth
+from bendpath_ros.bags.writer import BagWriter
+from bendpath_ros.core.advisor import AdvisorConfig
+from bendpath_ros.replay import report
+from bendpath_ros.replay.live import run_live
+from bendpath_ros.replay.player import message_class
+
+DOMAIN_ID = 61
+FRAMES = 36
+RATE_HZ = 6.0
+
+
+@pytest.fixture(scope='module')
+def replay(tmp_path_factory):
+    """Make the drive, replay it through the nodes, return (bag, run, records, extras)."""
+    root = tmp_path_factory.mktemp('replay')
+    bag = root / 'drive'
+    make_bag(frames_from_synthetic(FRAMES, 640, 480, seed=5, workers=2), bag,
+             rate_hz=RATE_HZ)
+    run = run_live(bag, root / 'run', DOMAIN_ID, advise_params={'twist_stamped': True},
+                   perceive_params={'publish_overlay': True}, record_overlay=True)
+    records = report.frame_records(bag, read_truth(bag))
+    cfg = AdvisorConfig()
+    report.mark_clear(records, clear_rad=2 * cfg.slope_enter_rad, settle_s=0.5)
+    extras = report.join_live(records, run)
+    return bag, run, records, extras, root
+
+
+def test_nodes_ran_and_shut_down_cleanly(replay):
+    _, run, records, _, _ = replay
+    assert run.published == FRAMES and run.play_error == ''
+    assert run.returncodes == {'perceive': 0, 'advise': 0}
+    processed = [r for r in records if r.processed]
+    assert len(processed) >= FRAMES // 2  # at 6 Hz the node keeps up on 2 shared cores
+    assert all(math.isfinite(r.latency_ms) and r.latency_ms > 0 for r in processed)
+
+
+def test_every_output_keeps_the_input_stamp_and_frame_id(replay):
+    bag, _, records, extras, _ = replay
+    stamps = {r.stamp_ns for r in records}
+    processed = {r.stamp_ns for r in records if r.processed}
+    headers = extras['headers']
+    for topic in ('mask', 'slope', 'overlay'):
+        assert {s for s, _ in headers[topic]} == processed, topic
+        assert len(headers[topic]) == len(processed), topic  # one message per frame
+        assert {f for _, f in headers[topic]} == {'camera_optical_frame'}, topic
+    # advice: one stamped cmd_vel_advice per processed frame (timer advice has other stamps)
+    advice = [s for s, _ in headers['cmd_vel_advice'] if s in stamps]
+    assert sorted(advice) == sorted(processed)
+    assert processed <= stamps
+
+
+def test_masks_have_the_input_size_and_valid_ids(replay):
+    _, _, _, extras, _ = replay
+    assert extras['masks']
+    for mask in extras['masks'].values():
+        assert mask.shape == (480, 640)
+        assert mask.max() <= 5
+    for overlay in extras['overlays'].values():
+        assert overlay.shape == (480, 640, 3)
+
+
+def test_bag_process_gives_the_live_numbers(replay):
+    """Offline processing of exactly the frames the live node processed is identical.
+
+    The live node may drop stale frames (that changes its slope smoothing); feeding
+    ``bag process`` the same sequence of frames must give the same slopes, motions and
+    speeds, and masks equal pixel for pixel.
+    """
+    bag, run, records, extras, root = replay
+    processed = {r.stamp_ns for r in records if r.processed}
+    same_frames = root / 'same_frames'
+    with BagWriter(same_frames) as writer:
+        for message in ImageBag(bag):
+            if cdr_header_stamp_ns(message.rawdata) in processed:
+                writer.write_raw(message.topic, message.log_time_ns, message.msgtype,
+                                 message.rawdata)
+    offline = report.frame_records(same_frames, None)
+    summary = process_bag(same_frames, root / 'offline',
+                          ProcessOptions(advise_overrides={'twist_stamped': True}))
+    report.join_offline(offline, summary.csv)
+    live = {r.stamp_ns: r for r in records if r.processed}
+    assert len(offline) == len(live) > 0
+    for r in offline:
+        mine = live[r.stamp_ns]
+        for name in ('slope', 'confidence', 'raw_slope', 'speed'):
+            a, b = getattr(r, name), getattr(mine, name)
+            assert (math.isnan(a) and math.isnan(b)) or a == b, (r.index, name, a, b)
+        assert r.motion == mine.motion, r.index
+    from rosbags.rosbag2 import Reader
+    with Reader(root / 'offline') as reader:
+        masks = [c for c in reader.connections if c.topic == '/bendpath/mask']
+        for _, _, data in reader.messages(connections=masks):
+            msg = deserialize_message(bytes(data), message_class('sensor_msgs/msg/Image'))
+            stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+            offline_mask = np.frombuffer(msg.data, np.uint8).reshape(msg.height, msg.width)
+            assert np.array_equal(offline_mask, extras['masks'][stamp])
