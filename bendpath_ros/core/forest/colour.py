@@ -70,11 +70,17 @@ class ColourRoad:
         Squared Mahalanobis distance to the road colour model.
     confidence : float
         0..1: the share of the seed region that is consistent with its own model.
+    contrast : float
+        0..1: the share of the allowed pixels outside the road that the colour model
+        itself rejects (``distance >= threshold``).  A road that differs from its
+        surroundings has a high contrast; on noise or a uniform scene the road is cut out
+        by the greenness gate and connectivity only, and the contrast is low.
     """
 
     mask: np.ndarray
     distance: np.ndarray
     confidence: float
+    contrast: float = 0.0
 
 
 def log_chromaticity(image: np.ndarray) -> np.ndarray:
@@ -201,4 +207,6 @@ def colour_road(image: np.ndarray, seed: np.ndarray, allowed: np.ndarray | None 
     if allowed is not None:
         m &= allowed.astype(np.uint8)
     conf = float(np.mean(d2[seed] < cfg.threshold))
-    return ColourRoad(m.astype(bool), d2, conf)
+    outside = ~m.astype(bool) if allowed is None else (allowed & ~m.astype(bool))
+    contrast = float(np.mean(d2[outside] >= cfg.threshold)) if outside.any() else 0.0
+    return ColourRoad(m.astype(bool), d2, conf, contrast)

@@ -38,9 +38,12 @@ class RoadVPConfig:
         'description': 'candidate rows: (first, last) fraction of height, count'})
     max_segments: int = field(default=300, metadata={
         'description': 'cap on voting segments (longest first)', 'range': (1, 5000)})
-    min_support: float = field(default=0.08, metadata={
+    min_support: float = field(default=0.2, metadata={
         'description': 'vote share (of all voting length) at which confidence reaches 1',
         'range': (1e-3, 1.0)})
+    full_length: float = field(default=2.0, metadata={
+        'description': 'summed voting length (image widths) at which confidence reaches 1',
+        'range': (1e-3, 100.0)})
 
 
 @dataclass(frozen=True)
@@ -52,7 +55,8 @@ class RoadVP:
     point : (2,) float array
         Pixels; the image centre when there is no evidence.
     confidence : float
-        0..1, the winner's vote share relative to ``min_support``.
+        0..1, the winner's vote share relative to ``min_support``, times the summed
+        voting length relative to ``full_length`` (few segments cannot be confident).
     votes : (grid_y, grid_x) float array
         The normalised vote map (for display and tests).
     """
@@ -114,5 +118,6 @@ def road_vanishing_point(segments: np.ndarray, image_shape: tuple[int, int],
     score = (length[None] * np.exp(-0.5 * (ang_err / cfg.sigma_rad) ** 2) * below).sum(axis=1)
     score /= length.sum()
     best = int(np.argmax(score))
-    conf = float(np.clip(score[best] / cfg.min_support, 0.0, 1.0))
+    amount = min(1.0, float(length.sum()) / (cfg.full_length * w))
+    conf = float(np.clip(score[best] / cfg.min_support, 0.0, 1.0)) * amount
     return RoadVP(cand[best].copy(), conf, score.reshape(len(gy), len(gx)))

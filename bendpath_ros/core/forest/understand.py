@@ -10,10 +10,21 @@ Stages (forest-road paper, Sec. 3, plus the training-free cues marked "beyond"):
 4. contour layout lines Psi^1, Psi^2 (Eq. 7-11, :mod:`.contour`);
 5. evidence lines (Eq. 12-15, :mod:`.evidence`);
 6. road surfaces S^j and their union (Eq. 16, :mod:`.road`);
-7. colour consistency (beyond, :mod:`.colour`): the road colour model is seeded where the
-   geometric road and the bottom-centre seed box overlap and grown below the horizon;
-   the final road is the colour road restricted to the geometric corridor (the geometric
-   road dilated by ``corridor_px``) when the geometry is confident, else the colour road.
+7. colour consistency (beyond, :mod:`.colour`): the road colour model is seeded in the
+   least green box of the bottom seed rows and grown below the horizon; this colour road
+   is the road.  With ``use_geometry`` it is also cut to the geometric corridor (the
+   geometric road dilated by ``corridor_px``) when the geometry is confident; the ablation
+   shows that this hard cut costs IoU on off-road data, so it is off by default.  Without
+   colour (grey input, ``use_colour=False``) the geometric road is the road.
+
+Confidence (0..1): with colour, the seed consistency times the agreement term
+``min(1, IoU(colour road, geometric road) / full_agreement)`` times the contrast term
+``min(1, contrast / full_contrast)`` (:class:`.colour.ColourRoad`) times the size term
+``min(1, road share / min_road_fraction)`` -- the two papers' cues must agree on a road of
+plausible size; on the development frames the agreement IoU is the cue that best predicts
+the per-frame IoU (correlation 0.43).  Without colour it is the geometric confidence:
+road-VP confidence times the mean of "a trunk cluster on each side" and "evidence lines
+on each side".
 
 Everything runs on a copy downscaled to ``work_width`` pixels; the label mask is scaled
 back with nearest-neighbour interpolation and polygons with the scale factor.
@@ -62,6 +73,16 @@ class ForestConfig:
     corridor_px: int = field(default=9, metadata={
         'description': 'dilation of the geometric road into the colour corridor (work px)',
         'range': (0, 255)})
+    full_agreement: float = field(default=0.5, metadata={
+        'description': 'IoU of the colour road and the geometric road (wedge and S^j) at '
+                       'which the agreement term of the confidence reaches 1',
+        'range': (1e-3, 1.0)})
+    full_contrast: float = field(default=0.3, metadata={
+        'description': 'colour contrast (ColourRoad.contrast) at which the contrast term of '
+                       'the confidence reaches 1', 'range': (1e-3, 1.0)})
+    min_road_fraction: float = field(default=0.05, metadata={
+        'description': 'road share of the image below which the confidence falls '
+                       'proportionally', 'range': (1e-4, 1.0)})
     min_geometry_confidence: float = field(default=0.3, metadata={
         'description': 'geometric road confidence needed to constrain the colour road',
         'range': (0.0, 1.0)})
@@ -228,10 +249,14 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
             k = 2 * int(cfg.corridor_px) + 1
             corridor = cv2.dilate(geo.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
             road = road & corridor
-        confidence = float(np.clip(0.5 * col.confidence + 0.5 * max(geo_conf, p1_conf) * (
-            1.0 if road.any() else 0.0), 0.0, 1.0)) if road.any() else 0.0
+        union = np.logical_or(col.mask, geo).sum()
+        agreement = float(np.logical_and(col.mask, geo).sum() / union) if union else 0.0
+        confidence = float(col.confidence * min(1.0, agreement / cfg.full_agreement)
+                           * min(1.0, col.contrast / cfg.full_contrast)
+                           * min(1.0, float(road.mean()) / cfg.min_road_fraction))
     else:
         road = geo
+        agreement = float('nan')
         confidence = geo_conf if road.any() else 0.0
 
     labels = label_mask(road, contour)
@@ -249,7 +274,8 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
         'colour_road': None if col is None else col.mask,
         'geometry_confidence': geo_conf,
         'colour_confidence': 0.0 if col is None else col.confidence,
-        'road_fraction': float(road.mean()),
+        'colour_contrast': 0.0 if col is None else col.contrast,
+        'road_fraction': float(road.mean()), 'agreement': agreement,
     }
     return SceneUnderstanding(method='forest', image_shape=(big_h, big_w), mask=mask,
                               surfaces=surfaces, confidence=confidence,

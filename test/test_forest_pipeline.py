@@ -1,0 +1,182 @@
+"""Forest pipeline, auto fusion and temporal smoothing on drawn scenes (no data files)."""
+
+import dataclasses
+
+import cv2
+import numpy as np
+import pytest
+
+from bendpath_ros.core.forest import ForestConfig, understand_forest
+from bendpath_ros.core.forest.temporal import RoadSmoother, TemporalConfig
+from bendpath_ros.core.fusion import FusionConfig, fuse
+from bendpath_ros.core.pipeline import understand
+from bendpath_ros.core.types import Label, SceneUnderstanding
+
+W, H = 640, 480
+VP = (330, 190)
+FEET = ((90, H), (590, H))
+
+
+def forest_scene(seed: int = 0, road: bool = True, trunks: bool = True) -> np.ndarray:
+    """Green, textured vegetation; a brown-grey road to VP; dark trunks on both sides."""
+    rng = np.random.default_rng(seed)
+    img = np.empty((H, W, 3), np.uint8)
+    img[:] = (230, 215, 200)                                   # bright sky
+    veg = np.clip(rng.normal(0, 18, (H - 150, W, 3)) + (40, 120, 50), 0, 255)
+    img[150:] = veg.astype(np.uint8)
+    if road:
+        poly = np.array([FEET[0], VP, FEET[1]], np.int32)
+        m = np.zeros((H, W), np.uint8)
+        cv2.fillPoly(m, [poly], 1)
+        dirt = np.clip(rng.normal(0, 10, (H, W, 3)) + (105, 130, 150), 0, 255)
+        img[m > 0] = dirt.astype(np.uint8)[m > 0]
+        for k in (-3, -2, 2, 3):                  # ruts converging on VP, none near-vertical
+            cv2.line(img, (W // 2 + 40 * k, H), VP, (80, 100, 120), 2)
+    if trunks:
+        for x, y, h in ((40, 330, 200), (150, 260, 120), (470, 250, 110), (600, 320, 190)):
+            cv2.rectangle(img, (x, y - h), (x + 12, y), (30, 40, 50), -1)
+    return img
+
+
+def road_truth() -> np.ndarray:
+    m = np.zeros((H, W), np.uint8)
+    cv2.fillPoly(m, [np.array([FEET[0], VP, FEET[1]], np.int32)], 1)
+    return m.astype(bool)
+
+
+def iou(a: np.ndarray, b: np.ndarray) -> float:
+    return float((a & b).sum() / max((a | b).sum(), 1))
+
+
+def test_forest_finds_the_drawn_road_with_sides_and_confidence():
+    img = forest_scene()
+    r = understand_forest(img)
+    assert r.method == 'forest' and r.mask.shape == (H, W)
+    road = r.mask == Label.PATH_FLOOR
+    assert iou(road, road_truth()) > 0.8
+    assert r.confidence > 0.5
+    # The vanishing point of the road is found from the ruts and road edges.
+    p1 = np.asarray(r.details['p1']) * np.asarray(r.details['scale'])
+    assert np.hypot(p1[0] - VP[0], p1[1] - VP[1]) < 40
+    # Trunks were paired on both sides of P1.
+    clusters = set(r.details['trunk_pairs'].cluster.tolist())
+    assert {1, 2} <= clusters
+    # Sides left and right of the road, overhead above the horizon.
+    assert r.mask[400, 10] == Label.LEFT_SIDE
+    assert r.mask[400, W - 10] == Label.RIGHT_SIDE
+    assert r.mask[20, W // 2] == Label.OVERHEAD
+    assert r.surfaces and r.surfaces[0].kind == 'road'
+    poly = r.surfaces[0].polygon
+    assert poly[:, 0].min() >= 0 and poly[:, 0].max() <= W and poly[:, 1].max() <= H
+
+
+def test_paper_only_geometry_finds_a_road_between_the_trunks():
+    cfg = ForestConfig(use_colour=False)
+    r = understand_forest(forest_scene(), cfg)
+    road = r.mask == Label.PATH_FLOOR
+    truth = road_truth()
+    assert road[truth].mean() > 0.6                # most of the road is covered
+    assert not road[:150].any()                     # nothing above the horizon
+
+
+def test_road_follows_a_shifted_scene():
+    # The same scene shifted right by 60 px: the road mask moves with it.
+    img = forest_scene()
+    shifted = np.roll(img, 60, axis=1)
+    a = understand_forest(img).mask == Label.PATH_FLOOR
+    b = understand_forest(shifted).mask == Label.PATH_FLOOR
+    cx = lambda m: np.nonzero(m[300:450])[1].mean()  # noqa: E731
+    assert 40 < cx(b) - cx(a) < 80
+
+
+@pytest.mark.parametrize('name,image', [
+    ('constant', np.full((H, W, 3), 128, np.uint8)),
+    ('black', np.zeros((H, W, 3), np.uint8)),
+    ('noise', np.random.default_rng(1).integers(0, 256, (H, W, 3)).astype(np.uint8)),
+    ('grey constant', np.full((H, W), 90, np.uint8)),
+    ('tiny', np.zeros((3, 2, 3), np.uint8)),
+    ('uint16 noise', np.random.default_rng(2).integers(0, 65535, (120, 160)).astype(np.uint16)),
+    ('only vegetation', forest_scene(road=False, trunks=False)),
+])
+def test_no_road_gives_low_confidence_and_no_exception(name, image):
+    for method in ('forest', 'auto'):
+        r = understand(image, method)
+        assert r.mask.shape == image.shape[:2]
+        assert r.confidence < 0.3, (name, method, r.confidence)
+        assert set(np.unique(r.mask)) <= {0, 1, 2, 3, 4, 5}
+
+
+def test_road_without_trunks_still_found_but_geometry_reports_no_trunks():
+    r = understand_forest(forest_scene(trunks=False))
+    assert not r.details['contour'].from_trunks.all()
+    assert iou(r.mask == Label.PATH_FLOOR, road_truth()) > 0.7
+
+
+def test_bad_input_is_a_value_error():
+    with pytest.raises(ValueError):
+        understand_forest(np.zeros((4, 4, 2), np.uint8))
+    with pytest.raises(ValueError):
+        understand_forest(np.zeros((0, 5, 3), np.uint8))
+    with pytest.raises(ValueError):
+        ForestConfig(vp_source='sky')
+
+
+def _result(method, mask, conf):
+    return SceneUnderstanding(method, mask.shape, mask, confidence=conf)
+
+
+def test_fusion_rule_confident_method_wins_agreement_is_kept():
+    a = np.zeros((4, 6), np.uint8)
+    a[:, 0:3] = Label.PATH_FLOOR
+    a[:, 3:] = Label.RIGHT_SIDE
+    b = np.zeros((4, 6), np.uint8)
+    b[:, 2:5] = Label.BENDING_SURFACE
+    strong_f = fuse(_result('forest', a, 0.9), _result('bending', b, 0.3))
+    assert strong_f.method == 'auto'
+    assert strong_f.mask[0].tolist() == [1, 1, 1, 4, 4, 4]
+    strong_b = fuse(_result('forest', a, 0.3), _result('bending', b, 0.9))
+    assert strong_b.mask[0].tolist() == [0, 0, 1, 2, 2, 4]
+    equal = fuse(_result('forest', a, 0.5), _result('bending', b, 0.5))
+    assert equal.mask[0].tolist() == [1, 1, 1, 2, 2, 4]        # union
+    # A method below min_confidence does not vote.
+    weak_b = fuse(_result('forest', a, 0.5), _result('bending', b, 0.05))
+    assert weak_b.mask[0].tolist() == [1, 1, 1, 4, 4, 4]
+    assert weak_b.details['weights'] == (0.5, 0.0)
+    # bending_weight scales the bending vote.
+    heavy = fuse(_result('forest', a, 0.5), _result('bending', b, 0.3),
+                 FusionConfig(bending_weight=3.0))
+    assert heavy.mask[0].tolist() == [0, 0, 1, 2, 2, 4]
+    with pytest.raises(ValueError):
+        fuse(None, None)
+    with pytest.raises(ValueError):
+        fuse(_result('forest', a, 0.5), _result('bending', b[:2], 0.5))
+
+
+def test_auto_on_the_forest_scene_uses_the_forest_road():
+    r = understand(forest_scene(), 'auto')
+    assert r.method == 'auto'
+    assert iou(np.isin(r.mask, (1, 2)), road_truth()) > 0.8
+    assert r.details['weights'][0] > 0
+
+
+def test_temporal_smoother_bridges_a_missing_frame_and_resets_on_size_change():
+    s = RoadSmoother(TemporalConfig(alpha=0.5, threshold=0.5))
+    road = np.zeros((10, 10), bool)
+    road[5:] = True
+    s.update(road, 1.0)
+    s.update(road, 1.0)
+    # A frame that lost the road with low confidence barely moves the state.
+    assert s.update(np.zeros_like(road), 0.3)[5:].all()
+    # A confident contrary frame wins after a few updates.
+    other = ~road
+    out = None
+    for _ in range(4):
+        out = s.update(other, 1.0)
+    assert out[:5].all() and not out[5:].any()
+    assert s.update(np.ones((4, 4), bool), 1.0).shape == (4, 4)
+
+
+def test_config_fields_have_descriptions():
+    for cfg in (ForestConfig(), FusionConfig(), TemporalConfig()):
+        for f in dataclasses.fields(cfg):
+            assert f.metadata.get('description'), (type(cfg).__name__, f.name)
