@@ -83,10 +83,20 @@ class ColourRoad:
     contrast: float = 0.0
 
 
+#: log(v + 1) of every uint8 value, so log-chromaticity is three table look-ups.
+_LOG_LUT = np.log(np.arange(256, dtype=np.float32) + 1.0)
+
+
 def log_chromaticity(image: np.ndarray) -> np.ndarray:
-    """(H, W, 3) BGR image -> (H, W, 2) float32 ``(log(R/G), log(B/G))``; +1 avoids log 0."""
-    f = image.astype(np.float32) + 1.0
-    return np.stack([np.log(f[..., 2] / f[..., 1]), np.log(f[..., 0] / f[..., 1])], axis=-1)
+    """(H, W, 3) BGR uint8 image -> (H, W, 2) float32 ``(log(R/G), log(B/G))`` (+1 in each).
+
+    Examples
+    --------
+    >>> log_chromaticity(np.array([[[0, 0, 0]]], np.uint8)).tolist()
+    [[[0.0, 0.0]]]
+    """
+    lg = _LOG_LUT[image]
+    return np.stack([lg[..., 2] - lg[..., 1], lg[..., 0] - lg[..., 1]], axis=-1)
 
 
 def seed_mask(image_shape: tuple[int, int], config: ColourConfig | None = None) -> np.ndarray:
@@ -106,8 +116,8 @@ def excess_green(image: np.ndarray) -> np.ndarray:
     Bare trails (soil, gravel, leaf litter) are less green than the vegetation around
     them in 97% of the development frames; the value depends on chromaticity only.
     """
-    f = image.astype(np.float32) + 1.0
-    return (2.0 * f[..., 1] - f[..., 2] - f[..., 0]) / f.sum(axis=-1)
+    b, g, r = (c.astype(np.float32) for c in cv2.split(np.ascontiguousarray(image)))
+    return (2.0 * g - r - b) / (b + g + r + 3.0)
 
 
 def choose_seed(image: np.ndarray, config: ColourConfig | None = None) -> np.ndarray:
@@ -180,8 +190,9 @@ def colour_road(image: np.ndarray, seed: np.ndarray, allowed: np.ndarray | None 
     for _ in range(1 + int(cfg.refit)):
         cov = np.cov((sample - mu).T) + np.eye(2) * cfg.min_sigma ** 2
         inv = np.linalg.inv(cov)
-        diff = feat - mu
-        d2 = np.einsum('...i,ij,...j->...', diff, inv, diff).astype(np.float32)
+        dx, dy = feat[..., 0] - mu[0], feat[..., 1] - mu[1]
+        d2 = (inv[0, 0] * dx * dx + (2.0 * inv[0, 1]) * dx * dy + inv[1, 1] * dy * dy
+              ).astype(np.float32)
         inlier = d2[seed] < cfg.threshold
         if inlier.sum() < 8:
             break

@@ -86,7 +86,7 @@ class ForestConfig:
     min_geometry_confidence: float = field(default=0.3, metadata={
         'description': 'geometric road confidence needed to constrain the colour road',
         'range': (0.0, 1.0)})
-    lines: LineConfig = field(default_factory=lambda: LineConfig(max_side=320), metadata={
+    lines: LineConfig = field(default_factory=lambda: LineConfig(max_side=256), metadata={
         'description': 'segment detection (shared core)'})
     vanishing: VanishingConfig = field(default_factory=VanishingConfig, metadata={
         'description': 'Manhattan vanishing points (shared core), for vp_source=manhattan'})
@@ -200,12 +200,13 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
     tick('resize')
 
     if segments is None:
-        segments_full = detect_segments(bgr, cfg.lines)
+        # LSD on the working image: its time is bounded by work_width, not the input size.
+        seg = detect_segments(small, cfg.lines)
+        segments_full = seg * np.array([sx, sy, sx, sy]) if len(seg) else np.zeros((0, 4))
     else:
         segments_full = np.asarray(segments, float).reshape(-1, 4)
         segments_full = segments_full[np.all(np.isfinite(segments_full), axis=1)]
-    seg = segments_full / np.array([sx, sy, sx, sy]) if len(segments_full) else np.zeros(
-        (0, 4))
+        seg = segments_full / np.array([sx, sy, sx, sy])
     tick('segments')
 
     vanishing = None
