@@ -25,9 +25,10 @@ Layouts: ycor (<id>/rgb.jpg + labels.png: path = labels 1 and 3, label 0 ignored
 variant = label 1 only), trail_mask (<id>/rgb.jpg + trail_mask.png) and synth (what
 'bendpath synth' writes; adds slope-sign / Table 3 motion accuracy and |slope error| by
 slope range).  Writes OUT/eval.md (also printed), OUT/eval.json (per-frame scores) and
-OUT/contact_sheet.png (best, median and worst frame of the first method: image | truth |
-ours).  Exit status 0; 1 when a method raised on some frame (scored as an empty mask);
-2 on bad arguments or an unreadable data set.
+OUT/contact_sheet.png (best, median and worst frame of auto, or of the only method:
+image | truth | ours; OUT/contact_sheet_<method>.png for the others).  Exit status 0;
+1 when a method raised on some frame (scored as an empty mask); 2 on bad arguments or an
+unreadable data set.
 """
 
 METHODS = ('bending', 'forest', 'auto')
@@ -98,8 +99,7 @@ def run(args: argparse.Namespace, methods=None) -> int:
 
     result = evaluate(dataset, methods, jobs=args.jobs, variants=variants, progress=progress)
     command = _command_of(args)
-    first = next(iter(methods.values()))
-    paths = write_reports(result, Path(args.out), first, command)
+    paths = write_reports(result, Path(args.out), methods, command)
     if not args.quiet:
         print(markdown_report(result, command))
         print('wrote ' + ', '.join(str(p) for p in paths.values()))

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from dataclasses import replace
 from pathlib import Path
+
+import numpy as np
 
 from bendpath_ros.core.synthetic import SceneSpec, random_spec, render_scene, sequence_specs
 from bendpath_ros.evaluation.datasets import write_synthetic_frame, write_synthetic_manifest
@@ -69,12 +72,19 @@ def run(args: argparse.Namespace) -> int:
         return 2
     out = Path(args.out)
     ids = []
+    render_ms = []
     for i, spec in enumerate(specs):
         fid = f'f{i:06d}'
-        write_synthetic_frame(out, fid, render_scene(spec))
+        t0 = time.perf_counter()
+        scene = render_scene(spec)
+        render_ms.append((time.perf_counter() - t0) * 1e3)
+        write_synthetic_frame(out, fid, scene)
         ids.append(fid)
     write_synthetic_manifest(out, ids, seed=args.seed,
                              mode='sequence' if args.sequence else 'random',
                              width=args.width, height=args.height)
-    print(f'wrote {len(ids)} frames to {out}')
+    ms = np.array(render_ms)
+    print(f'wrote {len(ids)} frames to {out}; render time per {args.width}x{args.height} '
+          f'frame: median {np.median(ms):.1f} ms, p95 {np.percentile(ms, 95):.1f} ms '
+          '(first frames include the per-seed texture set-up)')
     return 0

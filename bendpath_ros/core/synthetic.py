@@ -418,94 +418,6 @@ def _noise_field(seed: int, frame_index: int, height: int, width: int) -> np.nda
     return _noise_bank(seed, size)[offset:offset + size].reshape(height, width, 3)
 
 
-def _fence_hits(spec: SceneSpec, oy: float, dx, dy, dz, d_side: float, t_limit):
-    """Nearest *material* hit on one fence, for rays ``(N,)`` from ``(0, oy, 0)``.
-
-    The fence surface is the vertical surface ``d = d_side`` of path coordinates: the plane
-    ``X = d_side`` on the straight section (``Z < bend_start``) and a vertical cylinder
-    about the bend centre on the bend (half a turn at most).  A ray hits the fence only on
-    a post (``post_width_m`` wide every ``post_spacing_m`` along the fence, up to
-    ``fence_height_m + 0.1``) or on a rail / rope (two, at the top and at half height); in
-    between the fence is see-through.
-
-    Returns
-    -------
-    t : (N,) float32
-        Ray parameter of the hit, ``_FAR`` where there is none or it is beyond ``t_limit``.
-    s : (N,) float32
-        Arc length along the fence (travel included) at the hit.
-    h : (N,) float32
-        Height of the hit above the ground; encoded ``-1 - h`` on posts.
-    """
-    n = dx.shape[0]
-    best_t = np.full(n, _FAR, np.float32)
-    best_s = np.zeros(n, np.float32)
-    best_h = np.zeros(n, np.float32)
-    k = spec.bend_curvature
-    zb = spec.bend_start_m if k != 0.0 else np.inf
-    cands = []
-    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
-        # the plane X = d_side lies ahead only of rays with dx of the same sign
-        idx = np.flatnonzero(dx > 0) if d_side > 0 else np.flatnonzero(dx < 0)
-        t = np.float32(d_side) / dx[idx]
-        idx = idx[t < t_limit[idx]]
-        t = np.float32(d_side) / dx[idx]
-        z = t * dz[idx]
-        h = oy + t * dy[idx] - ground_height(spec, z)
-        keep = (z < zb) & (z > -2.0) & (h >= 0.0) & (h <= spec.fence_height_m + 0.1)
-        cands.append((idx[keep], t[keep], z[keep], z[keep]))
-        if k != 0.0:
-            r0 = 1.0 / abs(k)
-            sg = 1.0 if k > 0 else -1.0
-            rf = r0 + sg * d_side
-            cxn = -sg * r0
-            px, pz = np.float32(-cxn), np.float32(-zb)
-            # only rays that get beyond the bend start before the ground stops them
-            reach = np.flatnonzero(t_limit * dz >= zb)
-            rdx, rdz = dx[reach], dz[reach]
-            a = rdx * rdx + rdz * rdz
-            b = px * rdx + pz * rdz
-            disc = b * b - a * np.float32(px * px + pz * pz - rf * rf)
-            sel0 = np.flatnonzero(disc >= 0)
-            ok = reach[sel0]
-            sq = np.sqrt(disc[sel0])
-            a, b = a[sel0], b[sel0]
-            for root in ((-b - sq) / a, (-b + sq) / a):
-                sel = (root > 1e-3) & (root < t_limit[ok])
-                ii = ok[sel]
-                rt = root[sel]
-                zh = rt * dz[ii]
-                # cheap height test first: only rays near the fence band need the angle
-                h = oy + rt * dy[ii] - ground_height(spec, zh)
-                near = (zh >= zb) & (h >= 0.0) & (h <= spec.fence_height_m + 0.1)
-                ii, rt, zh = ii[near], rt[near], zh[near]
-                phi = _atan2(zh - zb, sg * (rt * dx[ii] - cxn))
-                keep = (phi >= 0) & (phi <= math.pi)
-                cands.append((ii[keep], rt[keep], zh[keep], zb + rf * phi[keep]))
-    top = spec.fence_height_m
-    for ii, t, z, s_f in cands:
-        h = oy + t * dy[ii] - ground_height(spec, z)
-        s_t = s_f + spec.travel_m
-        u = s_t * np.float32(1.0 / spec.post_spacing_m)
-        u -= np.floor(u)
-        post = u * spec.post_spacing_m < spec.post_width_m
-        if spec.fence_style == 'rails':
-            half = 0.045
-            rail = (np.abs(h - (top - half)) < half) | (np.abs(h - 0.5 * top) < half)
-        else:
-            sag = 0.06 * (1.0 - (2.0 * u - 1.0) ** 2)
-            half = 0.0175
-            rail = (np.abs(h - (top - half - sag)) < half) | \
-                (np.abs(h - (0.5 * top - sag)) < half)
-        material = (h >= 0.0) & ((post & (h <= top + 0.1)) | (rail & (h <= top))) & \
-            (t < best_t[ii])
-        jj = ii[material]
-        best_t[jj] = t[material]
-        best_s[jj] = s_t[material]
-        best_h[jj] = np.where(post, -1.0 - h, h)[material]
-    return best_t, best_s, best_h
-
-
 def _atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
     """``atan2(y, x)`` in [0, 2 pi) for 1-D float arrays (OpenCV, ~10x numpy's speed).
 
@@ -515,6 +427,114 @@ def _atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
         return np.zeros(0, np.float32)
     return cv2.phase(np.ascontiguousarray(x, np.float32),
                      np.ascontiguousarray(y, np.float32)).reshape(-1)
+
+
+def _fence_hits(spec: SceneSpec, oy: float, dx, dy, dz, t_limit):
+    """Nearest *material* fence hit of rays ``(N,)`` from ``(0, oy, 0)``, both fences.
+
+    A fence is the vertical surface ``d = -/+ (path_width/2 + fence_offset)`` of path
+    coordinates: the plane ``X = d`` on the straight section (``Z < bend_start``) and a
+    vertical cylinder about the bend centre on the bend (half a turn at most).  A ray hits
+    a fence only on a post (``post_width_m`` wide every ``post_spacing_m`` along the fence,
+    up to ``fence_height_m + 0.1``) or on a rail / rope (two, at the top and at half
+    height); in between the fence is see-through.  Candidates (planes, both cylinder
+    roots, both sides) are gathered, tested for material, and the nearest per ray kept.
+
+    Returns
+    -------
+    t : (N,) float32
+        Ray parameter of the hit, ``_FAR`` where there is none before ``t_limit``.
+    side : (N,) uint8
+        ``Label.LEFT_SIDE`` / ``Label.RIGHT_SIDE`` of the hit, 0 where none.
+    s : (N,) float32
+        Arc length along the fence (travel included) at the hit.
+    h : (N,) float32
+        Height of the hit above the ground; encoded ``-1 - h`` on posts.
+    """
+    n = dx.shape[0]
+    half = spec.path_width_m / 2.0 + spec.fence_offset_m
+    top = spec.fence_height_m
+    k = spec.bend_curvature
+    zb = spec.bend_start_m if k != 0.0 else np.inf
+    c_idx, c_t, c_z, c_s, c_side = [], [], [], [], []
+
+    def add(idx, t, z, s_f, side):
+        h = oy + t * dy[idx] - ground_height(spec, z)
+        keep = (h >= 0.0) & (h <= top + 0.1)
+        c_idx.append(idx[keep])
+        c_t.append(t[keep])
+        c_z.append(h[keep])
+        c_s.append(s_f[keep])
+        c_side.append(np.full(int(keep.sum()), side, np.uint8))
+
+    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
+        # straight section: a ray with dx < 0 can only meet the left plane, dx > 0 the right
+        t = np.float32(half) / np.abs(dx)
+        idx = np.flatnonzero(t < t_limit)
+        t = t[idx]
+        z = t * dz[idx]
+        keep = (z < zb) & (z > -2.0)
+        idx, t, z = idx[keep], t[keep], z[keep]
+        right = dx[idx] > 0
+        for side, sel in ((Label.LEFT_SIDE, ~right), (Label.RIGHT_SIDE, right)):
+            add(idx[sel], t[sel], z[sel], z[sel], side)
+        if k != 0.0:
+            r0 = 1.0 / abs(k)
+            sg = 1.0 if k > 0 else -1.0
+            cxn = -sg * r0
+            px, pz = np.float32(-cxn), np.float32(-zb)
+            # only rays that get beyond the bend start before the ground stops them
+            reach = np.flatnonzero(t_limit * dz >= zb)
+            rdx, rdz = dx[reach], dz[reach]
+            a = rdx * rdx + rdz * rdz
+            b = px * rdx + pz * rdz
+            b2 = b * b
+            for side, d_side in ((Label.LEFT_SIDE, -half), (Label.RIGHT_SIDE, half)):
+                rf = r0 + sg * d_side
+                disc = b2 - a * np.float32(px * px + pz * pz - rf * rf)
+                sel0 = np.flatnonzero(disc >= 0)
+                ok = reach[sel0]
+                sq = np.sqrt(disc[sel0])
+                aa, bb = a[sel0], b[sel0]
+                for root in ((-bb - sq) / aa, (-bb + sq) / aa):
+                    sel = (root > 1e-3) & (root < t_limit[ok])
+                    ii, rt = ok[sel], root[sel]
+                    zh = rt * dz[ii]
+                    near = zh >= zb
+                    ii, rt, zh = ii[near], rt[near], zh[near]
+                    phi = _atan2(zh - zb, sg * (rt * dx[ii] - cxn))
+                    keep = phi <= math.pi  # _atan2 is in [0, 2 pi): negative angles drop
+                    add(ii[keep], rt[keep], zh[keep], zb + rf * phi[keep], side)
+    idx = np.concatenate(c_idx)
+    t = np.concatenate(c_t)
+    h = np.concatenate(c_z)
+    s_t = np.concatenate(c_s) + np.float32(spec.travel_m)
+    side = np.concatenate(c_side)
+    u = s_t * np.float32(1.0 / spec.post_spacing_m)
+    u -= np.floor(u)
+    post = u * spec.post_spacing_m < spec.post_width_m
+    if spec.fence_style == 'rails':
+        hw = 0.045
+        rail = (np.abs(h - (top - hw)) < hw) | (np.abs(h - 0.5 * top) < hw)
+    else:
+        sag = 0.06 * (1.0 - (2.0 * u - 1.0) ** 2)
+        hw = 0.0175
+        rail = (np.abs(h - (top - hw - sag)) < hw) | (np.abs(h - (0.5 * top - sag)) < hw)
+    m = np.flatnonzero(post | (rail & (h <= top)))
+    # nearest material candidate per ray: sort by t, keep each ray's first
+    m = m[np.argsort(t[m], kind='stable')]
+    _, first = np.unique(idx[m], return_index=True)
+    m = m[first]
+    out_t = np.full(n, _FAR, np.float32)
+    out_side = np.zeros(n, np.uint8)
+    out_s = np.zeros(n, np.float32)
+    out_h = np.zeros(n, np.float32)
+    j = idx[m]
+    out_t[j] = t[m]
+    out_side[j] = side[m]
+    out_s[j] = s_t[m]
+    out_h[j] = np.where(post[m], -1.0 - h[m], h[m])
+    return out_t, out_side, out_s, out_h
 
 
 def _ground_coords(spec: SceneSpec, x: np.ndarray, z: np.ndarray):
@@ -601,8 +621,9 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
 
     # fences (see-through between posts and rails)
     half_fence = spec.path_width_m / 2.0 + spec.fence_offset_m
-    tl, tr = np.full(n, _FAR, np.float32), np.full(n, _FAR, np.float32)
-    sl, sr, hl, hr = (np.zeros(n, np.float32) for _ in range(4))
+    t_f = np.full(n, _FAR, np.float32)
+    side_f = np.zeros(n, np.uint8)
+    s_fence, h_fence = np.zeros(n, np.float32), np.zeros(n, np.float32)
     if spec.fence_style != 'none':
         # a ray that meets the ground between the fences on the straight section never
         # crosses a fence surface on its way there: skip those rays
@@ -612,13 +633,10 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
             # nor does a level or rising ray when the ground never rises above Y = 0
             inside |= dy >= 0
         c = np.flatnonzero(~inside)
-        cdx, cdy, cdz, ctg = dx[c], dy[c], dz[c], t_ground[c]
-        t, s_f, h_f = _fence_hits(spec, oy, cdx, cdy, cdz, -half_fence, ctg)
-        tl[c], sl[c], hl[c] = t, s_f, h_f
-        t, s_f, h_f = _fence_hits(spec, oy, cdx, cdy, cdz, half_fence, np.minimum(ctg, t))
-        tr[c], sr[c], hr[c] = t, s_f, h_f
-    hit_right = tr < _FAR
-    hit_left = (tl < _FAR) & ~hit_right
+        t_f[c], side_f[c], s_fence[c], h_fence[c] = _fence_hits(
+            spec, oy, dx[c], dy[c], dz[c], t_ground[c])
+    hit_left = side_f == Label.LEFT_SIDE
+    hit_right = side_f == Label.RIGHT_SIDE
     idx_g = np.flatnonzero((t_ground < _FAR) & ~hit_left & ~hit_right)
     idx_l = np.flatnonzero(hit_left)
     idx_r = np.flatnonzero(hit_right)
@@ -661,7 +679,7 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
     # axis is several times faster than over (N, 3)
     img = np.empty((3, n), np.float32)
     dist = np.zeros(n, np.float32)
-    dist[idx_g], dist[idx_l], dist[idx_r] = tgd, tl[idx_l], tr[idx_r]
+    dist[idx_g], dist[idx_l], dist[idx_r] = tgd, t_f[idx_l], t_f[idx_r]
 
     # ground colour: grass / soil texture in world XZ (about 40 texels per metre)
     gu = gx * 36.0
@@ -700,10 +718,10 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
 
     # fences: posts with vertical grain, rails / ropes with grain along the fence
     base = look.fence_rgb if spec.fence_style == 'rails' else look.rope_rgb
-    for idx, s_all, h_all, side in ((idx_l, sl, hl, -1.0), (idx_r, sr, hr, 1.0)):
+    for idx, side in ((idx_l, -1.0), (idx_r, 1.0)):
         if idx.size == 0:
             continue
-        hh, sf = h_all[idx], s_all[idx]
+        hh, sf = h_fence[idx], s_fence[idx]
         is_post = hh < 0
         height = np.where(is_post, -1.0 - hh, hh)
         fg = _sample(look.wood, np.where(is_post, height * 40.0, sf * 6.0),

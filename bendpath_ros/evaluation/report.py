@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import cv2
@@ -171,9 +171,14 @@ def contact_sheet(result: EvalResult, method: str, run: Callable[[np.ndarray], o
     return path
 
 
-def write_reports(result: EvalResult, out_dir: Path | str, run_primary, command=None
+def write_reports(result: EvalResult, out_dir: Path | str,
+                  runs: Mapping[str, Callable[[np.ndarray], object]], command=None
                   ) -> dict[str, Path]:
-    """Write ``eval.md``, ``eval.json`` and ``contact_sheet.png`` into ``out_dir``."""
+    """Write ``eval.md``, ``eval.json`` and the contact sheets into ``out_dir``.
+
+    One ``contact_sheet_<method>.png`` per method in ``runs``; ``contact_sheet.png`` is the
+    one of ``auto`` when it was scored (the product default), else of the first method.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     md = out / 'eval.md'
@@ -181,10 +186,14 @@ def write_reports(result: EvalResult, out_dir: Path | str, run_primary, command=
     js = out / 'eval.json'
     js.write_text(json.dumps(json_report(result, command), indent=1))
     paths = {'markdown': md, 'json': js}
-    if result.methods:
-        primary = result.methods[0]
-        sheet = contact_sheet(result, primary, run_primary, out / 'contact_sheet.png',
-                              class_set=result.class_sets[0])
+    if not result.methods:
+        return paths
+    primary = 'auto' if 'auto' in result.methods else result.methods[0]
+    for m in result.methods:
+        if m not in runs:
+            continue
+        name = 'contact_sheet.png' if m == primary else f'contact_sheet_{m}.png'
+        sheet = contact_sheet(result, m, runs[m], out / name, class_set=result.class_sets[0])
         if sheet is not None:
-            paths['contact_sheet'] = sheet
+            paths[f'contact_sheet_{m}'] = sheet
     return paths
