@@ -25,6 +25,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     'synth': ('synth', 'generated plank-path scenes with exact ground truth (for eval)'),
     'eval': ('eval', 'score masks against ground truth, with fixed-mask baselines'),
     'demo': ('demo', 'synthetic drive -> perceive + advise over DDS -> report and PNGs'),
+    'bench-nodes': ('bench_nodes', 'live nodes: sustained rate, latency, drops, memory'),
 }
 
 DESCRIPTION = """\

@@ -58,6 +58,10 @@ class LiveRun:
         Wall time of the playing phase, s.
     logs : dict of str to Path
         Node name -> its log file.
+    types : dict of str to str
+        Recorded topic -> ROS type.
+    rss_samples : list of (float, dict)
+        Loop mode: (seconds since the start of the input, node name -> (VmRSS, VmHWM)).
     """
 
     published: int = 0
@@ -69,6 +73,7 @@ class LiveRun:
     play_s: float = 0.0
     logs: dict[str, Path] = field(default_factory=dict)
     types: dict[str, str] = field(default_factory=dict)
+    rss_samples: list[tuple[float, dict]] = field(default_factory=list)
 
 
 def restamp(rawdata: bytes, stamp_ns: int) -> bytes:
@@ -85,17 +90,25 @@ def restamp(rawdata: bytes, stamp_ns: int) -> bytes:
     return bytes(data)
 
 
-def _loop_play(player, rate_hz: float, duration_s: float, should_stop) -> tuple[int, dict]:
-    """Publish the bag's messages in a loop at ``rate_hz`` for ``duration_s``, re-stamped."""
+def _loop_play(player, rate_hz: float, duration_s: float, should_stop,
+               sample=None, sample_every_s: float = 10.0) -> tuple[int, dict]:
+    """Publish the bag's messages in a loop at ``rate_hz`` for ``duration_s``, re-stamped.
+
+    ``sample(elapsed_s)`` is called about every ``sample_every_s`` seconds (memory).
+    """
     frames = [m.rawdata for m in player.bag]
     publish_ns: dict[int, int] = {}
     start = time.monotonic()
     count = 0
     period = 1.0 / rate_hz
+    next_sample = 0.0
     while not should_stop():
         due = start + count * period
         if due - start >= duration_s:
             break
+        if sample is not None and due - start >= next_sample:
+            sample(due - start)
+            next_sample += sample_every_s
         delay = due - time.monotonic()
         if delay > 0:
             time.sleep(delay)
@@ -111,7 +124,8 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
              perceive_params: dict | None = None, advise_params: dict | None = None,
              perceive_params_file: str | Path | None = None,
              advise_params_file: str | Path | None = None,
-             record_overlay: bool = False, perceive_cpus: set[int] | None = None,
+             record_overlay: bool = False, record_topics: tuple[str, ...] = OUTPUT_TOPICS,
+             perceive_cpus: set[int] | None = None,
              loop_rate_hz: float | None = None, loop_duration_s: float = 0.0,
              settle_s: float = 1.5, match_timeout_s: float = 40.0,
              progress: Callable[[str], None] | None = None) -> LiveRun:
@@ -133,6 +147,9 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
         ROS parameters of the nodes (after their params files).
     record_overlay : bool
         Also record ``bendpath/overlay`` (perceive must publish it).
+    record_topics : tuple of str
+        Output topics to record (must include ``bendpath/slope``); long runs leave out
+        the images so the recording stays small.
     perceive_cpus : set of int, optional
         Pin ``perceive`` to these CPUs.
     loop_rate_hz, loop_duration_s : float
@@ -190,7 +207,7 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
                                    f'{proc.log_tail()}')
 
     try:
-        topics = OUTPUT_TOPICS + ((OVERLAY_TOPIC,) if record_overlay else ())
+        topics = tuple(record_topics) + ((OVERLAY_TOPIC,) if record_overlay else ())
         recorder = TopicRecorder(node, topics)
         player = BagPlayer(node, bag)
         say(f'waiting for perceive and advise (ROS_DOMAIN_ID={domain_id}) ...')
@@ -213,9 +230,12 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
                if loop_rate_hz else f'at rate x{rate:g}'))
         start = time.monotonic()
         if loop_rate_hz:
+            def sample(elapsed: float) -> None:
+                run.rss_samples.append(
+                    (elapsed, {name: proc.rss_kib() for name, proc in nodes.items()}))
             run.published, run.publish_ns = _loop_play(
                 player, loop_rate_hz, loop_duration_s, lambda: any(
-                    not p.alive() for p in nodes.values()))
+                    not p.alive() for p in nodes.values()), sample)
         else:
             played = player.play(rate=rate, should_stop=lambda: any(
                 not p.alive() for p in nodes.values()))

@@ -1,0 +1,137 @@
+"""``bendpath bench-nodes``: sustained rate, latency, drops and memory of the live nodes.
+
+See :mod:`bendpath_ros.replay.bench` for what is measured and the baseline of each
+figure.  Results are printed and written to ``OUT/bench_nodes.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+SIZES = {'640x480': (640, 480), '1280x720': (1280, 720)}
+
+
+def register(subparsers, name: str, summary: str) -> None:
+    """Add ``bendpath bench-nodes`` to ``subparsers``."""
+    from bendpath_ros.replay import bench
+    p = subparsers.add_parser(name, help=summary, description=bench.__doc__,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--out', type=Path, default=Path('out/bench-nodes'),
+                   help='work folder and results JSON (default out/bench-nodes/)')
+    p.add_argument('--sizes', nargs='+', choices=sorted(SIZES), default=list(SIZES),
+                   help='image sizes to measure (default both)')
+    p.add_argument('--trial-seconds', type=float, default=12.0,
+                   help='duration of each rate trial, s (default 12)')
+    p.add_argument('--probe-hz', type=float, default=30.0,
+                   help='input rate of the capacity / latency trial (default 30)')
+    p.add_argument('--memory-minutes', type=float, default=10.0,
+                   help='duration of the 30 Hz memory run at 640x480, minutes '
+                   '(default 10; 0 = skip)')
+    p.add_argument('--frames', type=int, default=24,
+                   help='distinct synthetic frames looped (default 24)')
+    p.add_argument('--domain-id', type=int, default=58, help='ROS_DOMAIN_ID (default 58)')
+    p.set_defaults(func=run)
+
+
+def _ms(value: float) -> str:
+    return f'{value:.1f}' if math.isfinite(value) else 'n/a'
+
+
+def run(args) -> int:
+    """Run the benchmark; print the figures and write the JSON."""
+    import numpy as np
+
+    from bendpath_ros.replay import bench
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    perceive_cpus, own_cpus = bench.cpu_plan()
+    results: dict = {'perceive_cpus': sorted(perceive_cpus),
+                     'own_cpus': sorted(own_cpus) if own_cpus else None, 'sizes': {}}
+    started = time.monotonic()
+
+    def say(text: str) -> None:
+        print(f'[{time.monotonic() - started:6.1f} s] {text}', flush=True)
+
+    for label in args.sizes:
+        width, height = SIZES[label]
+        bag = out / f'frames_{label}'
+        say(f'{label}: rendering {args.frames} synthetic frames')
+        bench.make_frames_bag(bag, width, height, args.frames)
+        base = bench.baseline_ms(bag, perceive_cpus)
+        base_median = float(np.median(base))
+        say(f'{label}: baseline understand() alone on CPU {sorted(perceive_cpus)}: '
+            f'median {base_median:.1f} ms/frame (-> {1e3 / base_median:.1f} Hz)')
+        probe = bench.trial(bag, out / f'logs_{label}_probe', args.domain_id, (width, height),
+                            args.probe_hz, args.trial_seconds, perceive_cpus, own_cpus)
+        say(f'{label}: {args.probe_hz:g} Hz in: processed {probe.processed_hz:.1f} Hz, '
+            f'dropped {probe.dropped}/{probe.published}, latency median '
+            f'{_ms(probe.latency(50))} ms, p95 {_ms(probe.latency(95))} ms')
+        kept_hz = max(0.5, round(0.9 * probe.processed_hz, 1))
+        steady_trials = []
+        for _ in range(3):
+            steady = bench.trial(bag, out / f'logs_{label}_steady', args.domain_id,
+                                 (width, height), kept_hz, args.trial_seconds,
+                                 perceive_cpus, own_cpus)
+            steady_trials.append(steady)
+            say(f'{label}: {kept_hz:g} Hz in: processed {steady.processed_hz:.1f} Hz, '
+                f'dropped {steady.dropped}/{steady.published}, latency median '
+                f'{_ms(steady.latency(50))} ms, p95 {_ms(steady.latency(95))} ms, lag '
+                f'growth {_ms(steady.lag_growth_ms)} ms over the trial')
+            if steady.drop_fraction <= 0.01:
+                break
+            kept_hz = max(0.5, round(0.85 * kept_hz, 1))
+        offline = bench.bag_process_throughput(bag, out / f'processed_{label}',
+                                               perceive_cpus)
+        fps = offline.frames / offline.wall_s
+        say(f'{label}: bag process {fps:.1f} frames/s = x{offline.realtime_factor:.2f} '
+            f'real time of the 30 Hz bag (baseline understand() alone: '
+            f'{1e3 / base_median:.1f} frames/s)')
+        results['sizes'][label] = {
+            'baseline_understand_ms_median': base_median,
+            'baseline_understand_hz': 1e3 / base_median,
+            'probe': _trial_json(probe),
+            'steady': [_trial_json(t) for t in steady_trials],
+            'sustained_hz': steady.input_hz if steady.drop_fraction <= 0.01 else None,
+            'bag_process_fps': fps,
+            'bag_process_realtime_factor': offline.realtime_factor,
+        }
+    if args.memory_minutes > 0:
+        label = '640x480'
+        bag = out / f'frames_{label}'
+        if not (bag / 'metadata.yaml').exists():
+            bench.make_frames_bag(bag, 640, 480, args.frames)
+        seconds = args.memory_minutes * 60.0
+        say(f'memory: 30 Hz at 640x480 for {args.memory_minutes:g} min ...')
+        long = bench.trial(bag, out / 'logs_memory', args.domain_id, (640, 480), 30.0,
+                           seconds, perceive_cpus, own_cpus)
+        first, last = long.rss_samples[1] if len(long.rss_samples) > 1 else \
+            long.rss_samples[0], long.rss_samples[-1]
+        for name in ('perceive', 'advise'):
+            say(f'memory: {name} VmRSS {first[1][name][0] / 1024:.1f} MiB at '
+                f'{first[0]:.0f} s -> {last[1][name][0] / 1024:.1f} MiB at {last[0]:.0f} s '
+                f'(peak VmHWM {last[1][name][1] / 1024:.1f} MiB)')
+        say(f'memory: processed {long.processed_hz:.1f} Hz, dropped '
+            f'{long.dropped}/{long.published}, latency median {_ms(long.latency(50))} ms, '
+            f'p95 {_ms(long.latency(95))} ms, lag growth {_ms(long.lag_growth_ms)} ms, '
+            f'trend {long.lag_trend_ms_per_min:+.2f} ms/min')
+        results['memory'] = {'minutes': args.memory_minutes, **_trial_json(long),
+                             'rss_samples_kib': long.rss_samples}
+    path = out / 'bench_nodes.json'
+    path.write_text(json.dumps(results, indent=2))
+    say(f'wrote {path}')
+    return 0
+
+
+def _trial_json(trial) -> dict:
+    return {'input_hz': trial.input_hz, 'duration_s': trial.duration_s,
+            'published': trial.published, 'processed': trial.processed,
+            'processed_hz': trial.processed_hz, 'dropped': trial.dropped,
+            'latency_ms_median': trial.latency(50), 'latency_ms_p95': trial.latency(95),
+            'lag_trend_ms_per_min': trial.lag_trend_ms_per_min,
+            'lag_growth_ms': trial.lag_growth_ms,
+            'rss_end_kib': {k: list(v) if v else None for k, v in trial.rss_end.items()}}
