@@ -36,7 +36,7 @@ def _brute_force(seg, cfg):
             if p[2] != 1:
                 continue
             tol = min(max(cfg.corner_tol, cfg.corner_tol_rel * min(ln[i], ln[j])),
-                      3 * cfg.corner_tol)
+                      2 * cfg.corner_tol)
             ei = np.min(np.hypot(*(seg[i].reshape(2, 2) - p[:2]).T))
             ej = np.min(np.hypot(*(seg[j].reshape(2, 2) - p[:2]).T))
             if ei <= tol and ej <= tol:

@@ -50,7 +50,7 @@ class AngleProjectionConfig:
         'range': (0.5, 200.0)})
     corner_tol_rel: float = field(default=0.15, metadata={
         'description': 'the tolerance also grows to this fraction of the shorter segment '
-                       'length (LSD often stops short of a corner), capped by 3 x corner_tol',
+                       'length (LSD often stops short of a corner), capped by 2 x corner_tol',
         'range': (0.0, 1.0)})
     min_angle_deg: float = field(default=10.0, metadata={
         'description': 'pairs whose lines meet at less than this angle are not corners',
@@ -141,12 +141,12 @@ def assign_lvp(segments: np.ndarray, vanishing: VanishingPoints,
 
 def _endpoint_pairs(ends: np.ndarray, weight: np.ndarray, cell: float, per_cell: int,
                     cap: int):
-    """Pairs (i, j), i < j, of points closer than ``cell`` using a uniform grid.
+    """Pairs of points closer than ``cell`` using a uniform grid.
 
     ``ends`` is (P, 2), ``weight`` (P,) ranks points inside a cell (the ``per_cell``
     heaviest of each cell are kept, so dense clutter cannot blow up the pair count).
     Each point is compared with the points of the 3 x 3 neighbouring cells only; the
-    total is capped at ``cap``.  Returns two int arrays.
+    total is capped at ``cap``.  Returns two int arrays (unordered pairs, each once).
     """
     gx = np.floor(ends[:, 0] / cell).astype(np.int64)
     gy = np.floor(ends[:, 1] / cell).astype(np.int64)
@@ -165,23 +165,25 @@ def _endpoint_pairs(ends: np.ndarray, weight: np.ndarray, cell: float, per_cell:
     out_i, out_j = [], []
     total = 0
     # the 9 neighbour offsets, each one vectorised over all points
-    for dx in (-1, 0, 1):
-        for dy in (-1, 0, 1):
-            nk = key_kept + dx * stride + dy
-            lo = np.searchsorted(skey, nk, side='left')
-            hi = np.searchsorted(skey, nk, side='right')
-            cnt = hi - lo
-            if cnt.sum() == 0:
-                continue
-            src = np.repeat(order, cnt)
-            first = np.cumsum(cnt) - cnt
-            dst = order[np.repeat(lo, cnt) + np.arange(int(cnt.sum())) - np.repeat(first, cnt)]
+    # half of the 3 x 3 neighbourhood: the cell itself (i < j) and 4 of its 8 neighbours,
+    # so that every unordered pair of neighbouring cells is visited exactly once
+    for dx, dy in ((0, 0), (1, -1), (1, 0), (1, 1), (0, 1)):
+        nk = key_kept + dx * stride + dy
+        lo = np.searchsorted(skey, nk, side='left')
+        hi = np.searchsorted(skey, nk, side='right')
+        cnt = hi - lo
+        total_cnt = int(cnt.sum())
+        if total_cnt == 0:
+            continue
+        src = np.repeat(order, cnt)
+        first = np.cumsum(cnt) - cnt
+        dst = order[np.repeat(lo - first, cnt) + np.arange(total_cnt)]
+        if dx == 0 and dy == 0:
             keep = src < dst
-            out_i.append(src[keep])
-            out_j.append(dst[keep])
-            total += int(keep.sum())
-            if total >= cap:
-                break
+            src, dst = src[keep], dst[keep]
+        out_i.append(src)
+        out_j.append(dst)
+        total += src.size
         if total >= cap:
             break
     if not out_i:
@@ -232,7 +234,7 @@ def find_angle_projections(segments: np.ndarray, vanishing: VanishingPoints | No
     ln = length[idx]
     ends = np.concatenate([s[:, 0:2], s[:, 2:4]], axis=0)  # endpoint e of seg e % n'
     m = len(idx)
-    tol_max = cfg.corner_tol * 3.0 if cfg.corner_tol_rel > 0 else cfg.corner_tol
+    tol_max = cfg.corner_tol * 2.0 if cfg.corner_tol_rel > 0 else cfg.corner_tol
     ea, eb = _endpoint_pairs(ends, np.r_[ln, ln], 2.0 * tol_max, cfg.max_per_cell,
                              cfg.max_candidates)
     sa, sb = ea % m, eb % m

@@ -54,6 +54,10 @@ class VanishingConfig:
     max_segments: int = field(default=300, metadata={
         'description': 'only the longest segments are used for estimation (time bound)',
         'range': (2, 5000)})
+    score_segments: int = field(default=150, metadata={
+        'description': 'hypotheses are scored on this many longest segments (time bound); '
+                       'refinement and labels use all max_segments',
+        'range': (2, 5000)})
     hyp_top_segments: int = field(default=32, metadata={
         'description': 'all pairs of this many longest segments become hypotheses',
         'range': (2, 200)})
@@ -70,7 +74,7 @@ class VanishingConfig:
         'description': 'a segment supports a vanishing point when the angle between it and '
                        'the line from its midpoint to the point is below this, degrees',
         'range': (0.1, 20.0)})
-    max_candidates: int = field(default=16, metadata={
+    max_candidates: int = field(default=12, metadata={
         'description': 'distinct hypotheses kept for the Manhattan triplet search',
         'range': (2, 64)})
     overlap_suppress: float = field(default=0.5, metadata={
@@ -102,7 +106,7 @@ class VanishingConfig:
                        'sin(theta) below this many pixels (0 = angle only); never tighter '
                        'than 0.25 degrees',
         'range': (0.0, 20.0)})
-    refine_iterations: int = field(default=3, metadata={
+    refine_iterations: int = field(default=2, metadata={
         'description': 'least-squares refinement rounds on the inliers',
         'range': (0, 20)})
     min_inliers: int = field(default=3, metadata={
@@ -211,7 +215,12 @@ def _from_directions(d: np.ndarray, focal: float) -> np.ndarray:
 
 
 def _to_pixels(v_norm: np.ndarray, t: np.ndarray) -> np.ndarray:
-    return normalize_points(np.linalg.solve(t, np.asarray(v_norm, float).reshape(-1, 3).T).T)
+    # inverse of the similarity of _normaliser: scale s, offset c
+    v = np.asarray(v_norm, float).reshape(-1, 3)
+    s = 1.0 / t[0, 0]
+    px = np.stack([s * v[:, 0] - t[0, 2] * s * v[:, 2], s * v[:, 1] - t[1, 2] * s * v[:, 2],
+                   v[:, 2]], axis=1)
+    return normalize_points(px)
 
 
 def default_vanishing_points(image_shape, n_segments: int = 0) -> VanishingPoints:
@@ -223,6 +232,28 @@ def default_vanishing_points(image_shape, n_segments: int = 0) -> VanishingPoint
     return VanishingPoints(mvp=mvp, vp2=vp2, vp3=vp3, vps=np.stack([mvp, vp2, vp3]),
                            segment_vp=np.full(n_segments, -1, dtype=np.int64),
                            confidence=0.0, focal_px=None)
+
+
+def _consensus_kernel(v: np.ndarray, lines: np.ndarray, mq: np.ndarray, length: np.ndarray,
+                      st2: float) -> np.ndarray:
+    """``length * max(0, 1 - sin^2 theta / sin^2 theta_t)``, ``(K, N)``, computed in place.
+
+    Same residual as :func:`_sin2`; a point exactly on a segment's midpoint (undefined
+    angle) is not supported by it (``+1e-30`` keeps the ratio finite and large only when
+    the line does not pass through the point).
+    """
+    c = v @ lines.T
+    np.square(c, out=c)
+    vq = np.stack([v[:, 0] ** 2 + v[:, 1] ** 2, v[:, 0] * v[:, 2], v[:, 1] * v[:, 2],
+                   v[:, 2] ** 2], axis=1)
+    den = vq @ mq.T
+    den *= v.dtype.type(st2)
+    den += v.dtype.type(1e-30)
+    np.divide(c, den, out=c)
+    np.subtract(v.dtype.type(1.0), c, out=c)
+    np.maximum(c, 0, out=c)
+    c *= length[None, :]
+    return c
 
 
 def _refit(lines: np.ndarray, mid: np.ndarray, length: np.ndarray, v0: np.ndarray,
@@ -334,9 +365,9 @@ def estimate_vanishing_points(segments: np.ndarray, image_shape,
     ia, ib = np.triu_indices(top, 1)
     if cfg.hyp_random_pairs > 0 and n > top:
         rng = np.random.default_rng(cfg.seed)
-        prob = ln / ln.sum()
-        ra = rng.choice(n, size=cfg.hyp_random_pairs, p=prob)
-        rb = rng.choice(n, size=cfg.hyp_random_pairs, p=prob)
+        cdf = np.cumsum(ln)
+        draws = rng.random((2, cfg.hyp_random_pairs)) * cdf[-1]
+        ra, rb = np.minimum(np.searchsorted(cdf, draws), n - 1)
         keep = ra != rb
         ia = np.concatenate([ia, ra[keep]])
         ib = np.concatenate([ib, rb[keep]])
@@ -345,39 +376,39 @@ def estimate_vanishing_points(segments: np.ndarray, image_shape,
     if hyp.shape[0] == 0:
         return default_vanishing_points((h, w), n_all)
 
-    # 2. length-weighted angular consensus
+    # 2. length-weighted angular consensus (float32: the largest array of the frame)
     sin_t = math.sin(math.radians(cfg.hypothesis_angle_deg))
     sin_in = math.sin(math.radians(cfg.inlier_angle_deg))
     mq = _mid_quadric(mid)
     st2, si2 = sin_t ** 2, sin_in ** 2
-    res2 = _sin2(hyp, lines, mq)
-    kern = np.maximum(0.0, 1.0 - res2 / st2) * ln[None, :]
+    nsc = min(n, cfg.score_segments)
+    lines_s, mq_s, ln_s = lines[:nsc], mq[:nsc], ln[:nsc]
+    kern = _consensus_kernel(hyp.astype(np.float32), lines_s.astype(np.float32),
+                             mq_s.astype(np.float32), ln_s.astype(np.float32), st2)
     score = kern.sum(axis=1)
 
-    # 3. distinct candidates by greedy inlier-overlap suppression
-    inl_bin = (res2 < st2).astype(np.float32)
-    inl = inl_bin * ln[None, :].astype(np.float32)
-    own = inl.sum(axis=1) + 1e-12
+    # 3. distinct candidates by greedy suppression: a hypothesis dies when more than
+    # overlap_suppress of its (soft) support lies on the inliers of a stronger chosen one
     alive = score > 0
+    limit = cfg.overlap_suppress * score
     cand = []
     for _ in range(cfg.max_candidates):
         if not alive.any():
             break
         best = int(np.argmax(np.where(alive, score, -1.0)))
         cand.append(best)
-        shared = inl @ inl_bin[best]
-        alive &= shared <= cfg.overlap_suppress * own
+        alive &= kern @ (kern[best] > 0).astype(np.float32) <= limit
         alive[best] = False
     cand = np.array(cand, dtype=np.int64)
     cv = hyp[cand]
-    ck = kern[cand]
+    ck = kern[cand].astype(np.float64)
 
     # 4. Manhattan triplets from pairs of candidates
     focal, v3s, pa, pb = _triplet_candidates(cv, cfg)
     tilt_cos = math.cos(math.radians(cfg.max_vertical_tilt_deg))
     best_trip = None
     if len(focal):
-        k3 = np.maximum(0.0, 1.0 - _sin2(v3s, lines, mq) / st2) * ln
+        k3 = _consensus_kernel(v3s, lines_s, mq_s, ln_s, st2)
         tscore = np.maximum(np.maximum(ck[pa], ck[pb]), k3).sum(axis=1)
         # camera directions (x, y, f w) of the three points under each focal
         dirs = _unit(np.stack([np.stack([cv[pa][:, 0], cv[pa][:, 1], focal * cv[pa][:, 2]], 1),
@@ -390,8 +421,8 @@ def estimate_vanishing_points(segments: np.ndarray, image_shape,
             best_trip = (np.stack([cv[pa[j]], cv[pb[j]], v3s[j]]), float(focal[j]))
 
     if best_trip is None:
-        return _single_point_result(cv[0], ck[0], res2[cand[0]] < si2, order, n_all,
-                                    ln, t, h, w, cfg)
+        r0 = _sin2(cv[:1], lines, mq)[0]
+        return _single_point_result(cv[0], r0 < si2, order, n_all, ln, t, cfg)
 
     trip, f = best_trip
     # 5. least-squares refinement on inliers
@@ -435,7 +466,7 @@ def estimate_vanishing_points(segments: np.ndarray, image_shape,
     conf = _confidence(explained, counts, cfg)
 
     # extra non-Manhattan points among the candidates (e.g. bending structures)
-    extra = _extra_points(cv, res2[cand], inlier, lines, mid, ln, mq, si2, cfg)
+    extra = _extra_points(cv, _sin2(cv, lines, mq), inlier, lines, mid, ln, mq, si2, cfg)
     all_norm = np.concatenate([trip, extra], axis=0)
 
     # segment assignment for every input segment (Manhattan first, then extras)
@@ -505,23 +536,29 @@ def _confidence(explained: float, counts: np.ndarray, cfg: VanishingConfig) -> f
 
 
 def _extra_points(cv, res2_c, manhattan_inlier, lines, mid, ln, mq, si2, cfg):
+    """Strongest remaining candidates with enough inliers outside the Manhattan ones."""
     if cfg.max_extra_vps <= 0:
         return np.zeros((0, 3))
     free = ~manhattan_inlier
+    masks = (res2_c < si2) & free[None, :]
+    ok = np.flatnonzero(masks.sum(axis=1) >= cfg.extra_min_inliers)
+    if ok.size == 0:
+        return np.zeros((0, 3))
+    ok = ok[:2 * cfg.max_extra_vps]
+    refit = _refit(lines, mid, ln, cv[ok], masks[ok])
+    close = _sin2(refit, lines, mq) < si2
     out = []
-    for k in range(cv.shape[0]):
+    for k in range(len(ok)):  # greedy, strongest first: at most 2 * max_extra_vps rounds
         if len(out) >= cfg.max_extra_vps:
             break
-        mask = (res2_c[k] < si2) & free
-        if mask.sum() < cfg.extra_min_inliers:
+        if np.sum(close[k] & free) < cfg.extra_min_inliers:
             continue
-        v = _refit(lines, mid, ln, cv[k:k + 1], mask[None, :])[0]
-        out.append(v)
-        free = free & ~(_sin2(v[None], lines, mq)[0] < si2)
+        out.append(refit[k])
+        free &= ~close[k]
     return np.array(out).reshape(-1, 3)
 
 
-def _single_point_result(v, kern, inl, order, n_all, ln, t, h, w, cfg) -> VanishingPoints:
+def _single_point_result(v, inl, order, n_all, ln, t, cfg) -> VanishingPoints:
     """Only one direction is supported: complete a Manhattan frame around it (low conf)."""
     f = float(np.median(cfg.focal_prior))
     d1 = vp_directions(v[None], f)[0]
