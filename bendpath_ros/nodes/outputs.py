@@ -124,12 +124,10 @@ def build_outputs(result: FrameResult | SceneUnderstanding, header,
 
 def render_overlay(image: np.ndarray, scene: SceneUnderstanding,
                    config: OutputConfig) -> np.ndarray:
-    """Return the overlay (H, W, 3) uint8 BGR: ``core.render`` when present, else labels."""
+    """Return the overlay (H, W, 3) uint8 BGR: ``core.render.overlay`` when present."""
     try:
-        from bendpath_ros.core import render
-    except ImportError:
-        render = None
-    draw = getattr(render, 'render_overlay', None) if render is not None else None
-    if draw is not None:
-        return np.ascontiguousarray(draw(image, scene), dtype=np.uint8)
-    return label_overlay(image, scene.mask, config.overlay_alpha)
+        from bendpath_ros.core.render import overlay
+    except ImportError:  # the renderer is optional: plain label colours then
+        return label_overlay(image, scene.mask, config.overlay_alpha)
+    return np.ascontiguousarray(overlay(image, scene, alpha=config.overlay_alpha),
+                                dtype=np.uint8)

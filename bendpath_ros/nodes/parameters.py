@@ -135,25 +135,34 @@ def _yaml_value(value: Any) -> str:
     return str(value)
 
 
-def render_yaml(specs: Iterable[ParamSpec], header: str) -> str:
+def render_yaml(specs: Iterable[ParamSpec], header: str,
+                commented: tuple[str, ...] = ()) -> str:
     """Render a ROS 2 parameter file for ``specs`` with one comment line per parameter.
 
     The file applies to any node name (``/**``), so it works under namespaces and
-    renames; dotted names become nested maps, as rcl's YAML parser expects.
+    renames; dotted names become nested maps, as rcl's YAML parser expects.  Parameters
+    whose name starts with a prefix in ``commented`` are listed commented out (name,
+    default, description), so that their defaults keep coming from the code and the
+    user uncomments what they want to override.
     """
     lines = [f'# {line}' if line else '#' for line in header.splitlines()]
     lines += ['/**:', '  ros__parameters:']
     opened: list[str] = []
+    opened_commented = False
     for spec in specs:
         *groups, leaf = spec.name.split('.')
+        is_commented = spec.name.startswith(commented) if commented else False
+        if is_commented != opened_commented:
+            opened, opened_commented = [], is_commented
+        lead = '    # ' if is_commented else '    '
         common = 0
         while common < min(len(groups), len(opened)) and groups[common] == opened[common]:
             common += 1
         opened = opened[:common]
         for group in groups[common:]:
-            lines.append('    ' + '  ' * len(opened) + f'{group}:')
+            lines.append(lead + '  ' * len(opened) + f'{group}:')
             opened.append(group)
-        indent = '    ' + '  ' * len(opened)
+        indent = lead + '  ' * len(opened)
         rng = f' [{spec.range[0]}, {spec.range[1]}]' if spec.range is not None else ''
         lines.append(f'{indent}# {spec.description}{rng}')
         lines.append(f'{indent}{leaf}: {_yaml_value(spec.default)}')

@@ -1,26 +1,281 @@
-"""The ``perceive`` node: camera image in, path understanding out."""
+"""The ``perceive`` node: camera image in, path understanding out.
+
+Subscribes ``image`` (sensor_msgs/Image) and, when enabled, ``image/compressed``
+(sensor_msgs/CompressedImage); publishes, each with the input header copied,
+``bendpath/mask``, ``bendpath/surfaces``, ``bendpath/slope`` and ``bendpath/overlay``
+(see :mod:`bendpath_ros.nodes.outputs`), and ``/diagnostics``.
+
+Newest frame only (rclpy#763, ros2/ros2#509): the subscription callback only stores the
+message in a one-slot mailbox; a worker thread processes whatever is in the slot.  A
+frame that is replaced before the worker took it is dropped and counted, so when the
+pipeline is slower than the camera the node skips frames instead of building a queue and
+lagging behind.  The subscription's own history depth is ``qos_depth`` (1 by default).
+
+A message that cannot be decoded is skipped with a rate-limited warning and counted; an
+exception from the pipeline is logged and counted too: the node never dies from a
+message.
+"""
 
 from __future__ import annotations
 
+import math
 import sys
+import threading
+import time
+from dataclasses import dataclass, field
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Vector3Stamped
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
-from sensor_msgs.msg import Image
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import CompressedImage, Image
+from visualization_msgs.msg import MarkerArray
 
+from bendpath_ros.core.session import PerceptionSession, SessionConfig
+from bendpath_ros.messages.image_codec import (
+    ImageDecodeError,
+    decode_compressed,
+    image_msg_to_bgr,
+)
+from bendpath_ros.nodes.outputs import (
+    TOPIC_MASK,
+    TOPIC_OVERLAY,
+    TOPIC_SLOPE,
+    TOPIC_SURFACES,
+    OutputConfig,
+    build_outputs,
+)
+from bendpath_ros.nodes.parameters import ParameterBinding
 from bendpath_ros.nodes.runtime import run_node
 
 
+@dataclass(frozen=True)
+class PerceiveConfig:
+    """Node-level parameters of ``perceive`` (the QoS and topic ones are read-only)."""
+
+    qos_reliability: str = field(default='best_effort', metadata={
+        'description': "input QoS reliability: 'best_effort' (sensor data) or 'reliable' "
+                       '(read-only)'})
+    qos_depth: int = field(default=1, metadata={
+        'description': 'input QoS history depth; 1 = newest frame only (read-only)',
+        'range': (1, 100)})
+    subscribe_image: bool = field(default=True, metadata={
+        'description': 'subscribe image (sensor_msgs/Image) (read-only)'})
+    subscribe_compressed: bool = field(default=False, metadata={
+        'description': 'subscribe image/compressed (sensor_msgs/CompressedImage) (read-only)'})
+    max_pixels: int = field(default=7680 * 4320, metadata={
+        'description': 'refuse images with more pixels than this (malformed / bomb)',
+        'range': (1, 2 ** 31 - 1)})
+    diagnostics_period: float = field(default=1.0, metadata={
+        'description': 'period of /diagnostics, s', 'range': (0.05, 60.0)})
+    no_image_timeout: float = field(default=2.0, metadata={
+        'description': 'diagnostics WARN when no image arrived for this long, s',
+        'range': (0.1, 600.0)})
+    min_evidence: float = field(default=0.3, metadata={
+        'description': 'diagnostics WARN when the slope confidence is below this (0..1)',
+        'range': (0.0, 1.0)})
+    warn_throttle: float = field(default=5.0, metadata={
+        'description': 'at most one warning per this many seconds per kind, s',
+        'range': (0.0, 3600.0)})
+
+    def __post_init__(self) -> None:
+        if self.qos_reliability not in ('best_effort', 'reliable'):
+            raise ValueError(f"qos_reliability={self.qos_reliability!r} is not "
+                             "'best_effort' or 'reliable'")
+
+
+READ_ONLY = ('qos_reliability', 'qos_depth', 'subscribe_image', 'subscribe_compressed')
+
+
+def default_pipeline_config():
+    """Return the pipeline's default PipelineConfig (its fields become ``pipeline.*``)."""
+    from bendpath_ros.core.pipeline import PipelineConfig
+    return PipelineConfig()
+
+
+def parameter_groups() -> dict:
+    """Return the parameter groups of the node: ``{group: (prefix, default config)}``."""
+    return {
+        'node': ('', PerceiveConfig()),
+        'session': ('', SessionConfig()),
+        'output': ('', OutputConfig()),
+        'pipeline': ('pipeline', default_pipeline_config()),
+    }
+
+
+class _Stats:
+    """Counters shown in diagnostics; written by both threads under the node's lock."""
+
+    def __init__(self) -> None:
+        self.received = self.processed = self.dropped = self.malformed = self.errors = 0
+        self.last_receipt = None            # monotonic s
+        self.processing_ms: list[float] = []  # since the last diagnostics message
+        self.window_start = time.monotonic()
+        self.window_received = 0
+        self.window_processed = 0
+        self.last_confidence = math.nan
+        self.last_slope = math.nan
+        self.last_problem = ''
+
+
 class PerceiveNode(Node):
-    """Subscribe ``image`` and hand each frame to the core pipeline."""
+    """Subscribe ``image``, run the pipeline on the newest frame, publish the results."""
 
     def __init__(self) -> None:
         super().__init__('perceive')
-        self.frames_received = 0
-        self.create_subscription(Image, 'image', self._on_image, qos_profile_sensor_data)
+        self._lock = threading.Condition()     # mailbox and counters (held briefly)
+        self._session_lock = threading.Lock()  # session and its config (held per frame)
+        self.stats = _Stats()
+        self._params = ParameterBinding(self, parameter_groups(), READ_ONLY,
+                                        self._on_params)
+        cfg = self._params.configs
+        self._session = PerceptionSession(cfg['pipeline'], cfg['session'])
+        self._pending = None  # (kind, msg): the one-slot mailbox
+        qos = QoSProfile(depth=cfg['node'].qos_depth, history=HistoryPolicy.KEEP_LAST,
+                         reliability=ReliabilityPolicy.BEST_EFFORT
+                         if cfg['node'].qos_reliability == 'best_effort'
+                         else ReliabilityPolicy.RELIABLE,
+                         durability=qos_profile_sensor_data.durability)
+        if cfg['node'].subscribe_image:
+            self.create_subscription(Image, 'image', lambda m: self._on_msg('raw', m), qos)
+        if cfg['node'].subscribe_compressed:
+            self.create_subscription(CompressedImage, 'image/compressed',
+                                     lambda m: self._on_msg('compressed', m), qos)
+        self._pubs = {
+            TOPIC_MASK: self.create_publisher(Image, TOPIC_MASK, 10),
+            TOPIC_SURFACES: self.create_publisher(MarkerArray, TOPIC_SURFACES, 10),
+            TOPIC_SLOPE: self.create_publisher(Vector3Stamped, TOPIC_SLOPE, 10),
+            TOPIC_OVERLAY: self.create_publisher(Image, TOPIC_OVERLAY, 10),
+        }
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._diag_timer = self.create_timer(cfg['node'].diagnostics_period, self._diagnose)
+        self._running = True
+        self._worker = threading.Thread(target=self._work, name='perceive-worker',
+                                        daemon=True)
+        self._worker.start()
 
-    def _on_image(self, msg: Image) -> None:
-        self.frames_received += 1
+    # -- parameters -------------------------------------------------------------------
+    def _on_params(self, changed: dict) -> None:
+        with self._session_lock:
+            if 'pipeline' in changed:
+                self._session.pipeline_config = changed['pipeline']
+            if 'session' in changed:
+                self._session.config = changed['session']
+        if 'node' in changed and changed['node'].diagnostics_period != \
+                self._params.configs['node'].diagnostics_period:
+            self._diag_timer.cancel()
+            self.destroy_timer(self._diag_timer)
+            self._diag_timer = self.create_timer(changed['node'].diagnostics_period,
+                                                 self._diagnose)
+
+    # -- input ------------------------------------------------------------------------
+    def _on_msg(self, kind: str, msg) -> None:
+        with self._lock:
+            self.stats.received += 1
+            self.stats.window_received += 1
+            self.stats.last_receipt = time.monotonic()
+            if self._pending is not None:
+                self.stats.dropped += 1  # the worker never saw it: stale
+            self._pending = (kind, msg)
+            self._lock.notify()
+
+    def _work(self) -> None:
+        while True:
+            with self._lock:
+                while self._pending is None and self._running:
+                    self._lock.wait(0.5)
+                if not self._running:
+                    return
+                kind, msg = self._pending
+                self._pending = None
+            try:
+                self._process(kind, msg)
+            except Exception as exc:  # noqa: BLE001 - the node must survive any frame
+                if not self._running:
+                    return
+                with self._lock:
+                    self.stats.errors += 1
+                    self.stats.last_problem = f'pipeline error: {exc!r}'
+                self.get_logger().error(f'frame skipped, pipeline error: {exc!r}',
+                                        throttle_duration_sec=self._throttle())
+
+    def _throttle(self) -> float:
+        return float(self._params.configs['node'].warn_throttle)
+
+    def _process(self, kind: str, msg) -> None:
+        cfg = self._params.configs
+        try:
+            if kind == 'raw':
+                image = image_msg_to_bgr(msg, cfg['node'].max_pixels)
+            else:
+                image = decode_compressed(msg, cfg['node'].max_pixels)
+        except ImageDecodeError as exc:
+            with self._lock:
+                self.stats.malformed += 1
+                self.stats.last_problem = f'malformed {kind} image: {exc}'
+            self.get_logger().warning(f'malformed {kind} image skipped: {exc}',
+                                      throttle_duration_sec=self._throttle())
+            return
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        with self._session_lock:
+            result = self._session.process(image, stamp)
+        outputs = build_outputs(result, msg.header, cfg['output'], image)
+        for topic, out in outputs.items():
+            self._pubs[topic].publish(out)
+        with self._lock:
+            self.stats.processed += 1
+            self.stats.window_processed += 1
+            self.stats.processing_ms.append(result.processing_ms)
+            self.stats.last_confidence = result.confidence
+            self.stats.last_slope = result.slope_rad
+
+    # -- diagnostics ------------------------------------------------------------------
+    def _diagnose(self) -> None:
+        cfg = self._params.configs['node']
+        now = time.monotonic()
+        with self._lock:
+            s = self.stats
+            elapsed = max(now - s.window_start, 1e-6)
+            in_rate, out_rate = s.window_received / elapsed, s.window_processed / elapsed
+            times = sorted(s.processing_ms)
+            s.processing_ms, s.window_start = [], now
+            s.window_received = s.window_processed = 0
+            age = None if s.last_receipt is None else now - s.last_receipt
+            values = {
+                'input_rate_hz': f'{in_rate:.2f}', 'processed_rate_hz': f'{out_rate:.2f}',
+                'processing_ms_median': f'{times[len(times) // 2]:.1f}' if times else 'nan',
+                'processing_ms_max': f'{times[-1]:.1f}' if times else 'nan',
+                'frames_received': str(s.received), 'frames_processed': str(s.processed),
+                'frames_dropped': str(s.dropped), 'frames_malformed': str(s.malformed),
+                'frames_failed': str(s.errors),
+                'evidence': f'{s.last_confidence:.3f}', 'slope_rad': f'{s.last_slope:.4f}',
+                'method': self._session.config.method,
+                'last_problem': s.last_problem,
+            }
+            confidence = s.last_confidence
+        level, message = DiagnosticStatus.OK, 'ok'
+        if age is None or age > cfg.no_image_timeout:
+            level = DiagnosticStatus.WARN
+            message = 'no image received yet' if age is None else f'no image for {age:.1f} s'
+        elif not confidence >= cfg.min_evidence:  # also NaN
+            level = DiagnosticStatus.WARN
+            message = f'evidence too weak to advise ({confidence:.2f} < {cfg.min_evidence})'
+        status = DiagnosticStatus(
+            level=level, name=f'{self.get_fully_qualified_name()}: perception',
+            message=message, hardware_id=self.get_fully_qualified_name(),
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(array)
+
+    def destroy_node(self) -> None:
+        """Stop the worker thread, then destroy the node."""
+        with self._lock:
+            self._running = False
+            self._lock.notify_all()
+        if self._worker.is_alive():
+            self._worker.join(timeout=5.0)
+        super().destroy_node()
 
 
 def main(args=None) -> int:

@@ -1,0 +1,263 @@
+"""The perceive node as a real process over loopback DDS (ROS_DOMAIN_ID 63).
+
+One node process serves the whole file (start-up costs seconds); the tests run in file
+order: start-up diagnostics, every encoding with header and mask checks, malformed and
+stale input, run-time parameters, SIGINT.
+"""
+
+from __future__ import annotations
+
+import time
+
+import cv2
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3Stamped
+from nodes_harness import (
+    REPO,
+    NodeProcess,
+    Probe,
+    collect,
+    diagnostics_values,
+    get_parameters,
+    ros_env,
+    set_parameters,
+)
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import CompressedImage, Image
+from visualization_msgs.msg import MarkerArray
+
+from bendpath_ros.messages.image_codec import fill_image
+
+DOMAIN = 63
+NODE = 'perceive_under_test'
+OUT_TOPICS = {'bendpath/mask': Image, 'bendpath/surfaces': MarkerArray,
+              'bendpath/slope': Vector3Stamped, 'bendpath/overlay': Image}
+
+
+def corridor(h: int, w: int, seed: int = 0) -> np.ndarray:
+    """Draw a BGR corridor: floor, walls and edges converging to a vanishing point."""
+    rng = np.random.default_rng(seed)
+    img = np.full((h, w, 3), 90, np.uint8)
+    vp = (w // 2, h // 2 - h // 10)
+    floor = np.array([[0, h - 1], [w - 1, h - 1], [vp[0] + w // 12, vp[1] + h // 10],
+                      [vp[0] - w // 12, vp[1] + h // 10]], np.int32)
+    cv2.fillPoly(img, [floor], (60, 120, 60))
+    for k in range(12):
+        x = int(k * (w - 1) / 11)
+        cv2.line(img, (x, h - 1), vp, (230, 230, 230), 2)
+        cv2.line(img, (x, 0), vp, (30, 30, 30), 2)
+    noise = rng.integers(0, 12, img.shape, dtype=np.uint8)
+    return cv2.add(img, noise)
+
+
+class Rig:
+    """The node process, the probe, its publishers and everything received."""
+
+    def __init__(self, tmp: object) -> None:
+        env = ros_env(tmp, DOMAIN)
+        self.node = NodeProcess('perceive', [
+            '-r', f'__node:={NODE}', '--params-file', str(REPO / 'config' / 'perceive.yaml'),
+            '-p', 'subscribe_compressed:=true', '-p', 'diagnostics_period:=0.2',
+            '-p', 'warn_throttle:=0.0'], env, tmp / 'perceive.log')
+        self.probe = Probe(DOMAIN)
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.pub = self.probe.node.create_publisher(Image, 'image', reliable)
+        self.cpub = self.probe.node.create_publisher(CompressedImage, 'image/compressed',
+                                                     reliable)
+        self.got = {t: collect(self.probe, cls, t) for t, cls in OUT_TOPICS.items()}
+        self.diag = collect(self.probe, DiagnosticArray, '/diagnostics')
+        self.probe.spin_until(
+            lambda: self.pub.get_subscription_count() >= 1
+            and self.cpub.get_subscription_count() >= 1
+            and all(self.probe.node.count_publishers(t) >= 1 for t in OUT_TOPICS),
+            60, 'perceive to match', self.node)
+
+    def status(self):
+        """Return (level, message, values) of the newest perception diagnostics."""
+        for array in reversed(self.diag):
+            found = diagnostics_values(array, 'perception')
+            if found is not None:
+                return found
+        return None
+
+    def wait_status(self, condition, what: str, timeout: float = 30.0):
+        """Wait for a diagnostics message newer than now that satisfies ``condition``."""
+        start = len(self.diag)
+
+        def ok():
+            for array in self.diag[start:]:
+                found = diagnostics_values(array, 'perception')
+                if found is not None and condition(*found):
+                    return True
+            return False
+        self.probe.spin_until(ok, timeout, what, self.node)
+        return self.status()
+
+    def outputs_of(self, topic: str, sec: int, nanosec: int) -> list:
+        """Return the received messages of ``topic`` with this stamp."""
+        def header(m):
+            return m.markers[0].header if isinstance(m, MarkerArray) else m.header
+        return [m for m in self.got[topic]
+                if (header(m).stamp.sec, header(m).stamp.nanosec) == (sec, nanosec)]
+
+    def send_until(self, msg, topic: str = 'bendpath/slope', timeout: float = 30.0,
+                   publisher=None) -> None:
+        """Publish ``msg`` (again every second) until ``topic`` answers with its stamp."""
+        pub = publisher or self.pub
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        deadline = [0.0]
+
+        def answered():
+            if self.outputs_of(topic, *stamp):
+                return True
+            if time.monotonic() > deadline[0]:
+                pub.publish(msg)
+                deadline[0] = time.monotonic() + 1.0
+            return False
+        self.probe.spin_until(answered, timeout, f'{topic} for stamp {stamp}', self.node)
+
+
+@pytest.fixture(scope='module')
+def rig(tmp_path_factory):
+    rig = Rig(tmp_path_factory.mktemp('perceive'))
+    yield rig
+    rig.probe.close()
+    rig.node.close()
+
+
+def image_msg(array: np.ndarray, encoding: str, sec: int, nanosec: int, frame: str,
+              pad: int = 0) -> Image:
+    msg = fill_image(Image(), array, None if encoding in ('rgb8', 'rgba8') else encoding)
+    if encoding in ('rgb8', 'rgba8'):
+        msg.encoding = encoding  # the bytes are what they are: channel order is the test
+    if pad:
+        rows = np.frombuffer(msg.data, np.uint8).reshape(msg.height, msg.step)
+        padded = np.concatenate([rows, np.full((msg.height, pad), 77, np.uint8)], axis=1)
+        msg.step += pad
+        msg.data = padded.tobytes()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+    msg.header.frame_id = frame
+    return msg
+
+
+def test_warns_before_any_image(rig):
+    level, message, values = rig.wait_status(lambda *s: True, 'first diagnostics')
+    assert level == 1  # DiagnosticStatus.WARN
+    assert message == 'no image received yet'
+    assert values['frames_received'] == '0'
+
+
+BGR = corridor(240, 320)
+CASES = [
+    ('bgr8', BGR, 0),
+    ('rgb8', BGR[:, :, ::-1], 3),
+    ('bgra8', cv2.cvtColor(BGR, cv2.COLOR_BGR2BGRA), 0),
+    ('rgba8', cv2.cvtColor(BGR, cv2.COLOR_BGR2RGBA), 8),
+    ('mono8', cv2.cvtColor(BGR, cv2.COLOR_BGR2GRAY), 5),
+    ('mono16', cv2.cvtColor(BGR, cv2.COLOR_BGR2GRAY).astype(np.uint16) * 257, 2),
+]
+
+
+@pytest.mark.parametrize(('index', 'case'), list(enumerate(CASES)), ids=[c[0] for c in CASES])
+def test_every_output_keeps_the_header_and_the_mask_the_size(rig, index, case):
+    encoding, pixels, pad = case
+    sec, nanosec, frame = 1000 + index, 123456789 - index, f'cam{index}_optical'
+    rig.send_until(image_msg(pixels, encoding, sec, nanosec, frame, pad),
+                   'bendpath/overlay')
+    for topic in OUT_TOPICS:
+        msgs = rig.outputs_of(topic, sec, nanosec)
+        assert msgs, topic
+        heads = [x.markers[0].header if topic == 'bendpath/surfaces' else x.header
+                 for x in msgs]
+        assert all(h.frame_id == frame for h in heads), topic
+    mask = rig.outputs_of('bendpath/mask', sec, nanosec)[-1]
+    assert (mask.height, mask.width, mask.encoding) == (240, 320, 'mono8')
+    ids = np.unique(np.frombuffer(mask.data, np.uint8))
+    assert set(ids.tolist()) <= {0, 1, 2, 3, 4, 5}
+    markers = rig.outputs_of('bendpath/surfaces', sec, nanosec)[-1].markers
+    assert markers[0].action == 3  # DELETEALL first
+    assert all(m.header.frame_id == frame and m.header.stamp.sec == sec for m in markers)
+    overlay = rig.outputs_of('bendpath/overlay', sec, nanosec)[-1]
+    assert (overlay.height, overlay.width, overlay.encoding) == (240, 320, 'bgr8')
+
+
+def test_compressed_input_is_processed(rig):
+    msg = CompressedImage(format='jpeg')
+    msg.data = cv2.imencode('.jpg', BGR)[1].tobytes()
+    msg.header.stamp.sec, msg.header.frame_id = 2000, 'jpeg_optical'
+    rig.send_until(msg, 'bendpath/mask', publisher=rig.cpub)
+    mask = rig.outputs_of('bendpath/mask', 2000, 0)[-1]
+    assert (mask.height, mask.width, mask.header.frame_id) == (240, 320, 'jpeg_optical')
+
+
+def test_malformed_messages_are_skipped_counted_and_warned(rig):
+    bad = [image_msg(BGR, 'bgr8', 3000, 0, 'bad'), image_msg(BGR, 'bgr8', 3001, 0, 'bad'),
+           image_msg(BGR, 'bgr8', 3002, 0, 'bad')]
+    bad[0].encoding = 'yuv422'
+    bad[1].data = bytes(100)            # shorter than height * step
+    bad[2].height, bad[2].width = 0, 0  # zero dimensions
+    corrupt = CompressedImage(format='jpeg')
+    corrupt.data = b'\xff\xd8' + bytes(range(256)) * 3
+    for msg, pub in [(m, rig.pub) for m in bad] + [(corrupt, rig.cpub)]:
+        before = int(rig.status()[2]['frames_malformed'])
+        pub.publish(msg)  # one at a time: a burst would be dropped as stale
+        rig.wait_status(lambda lvl, m, v, b=before: int(v['frames_malformed']) > b,
+                        f'malformed frame counted ({msg.header.stamp.sec})')
+    assert rig.node.alive()
+    good = image_msg(BGR, 'bgr8', 3100, 0, 'good')
+    rig.send_until(good, 'bendpath/mask')  # still serving
+    log = rig.node.output()
+    assert 'malformed raw image skipped: unknown encoding' in log
+    assert 'data has 100 bytes' in log
+    assert 'malformed compressed image skipped: cannot decode' in log
+    assert not rig.outputs_of('bendpath/mask', 3000, 0)
+
+
+def test_stale_frames_are_dropped_and_the_newest_is_processed(rig):
+    big = corridor(480, 640, seed=3)
+    frames = [image_msg(big, 'bgr8', 4000 + k, 0, 'burst') for k in range(25)]
+    assert set_parameters(rig.probe, NODE, {'pipeline.lines.max_side': 640})[0].successful
+    start = int(rig.status()[2]['frames_dropped'])
+    for msg in frames:  # a 100 Hz camera, faster than the pipeline
+        rig.pub.publish(msg)
+        rig.probe.executor.spin_once(timeout_sec=0.01)
+    rig.send_until(frames[-1], 'bendpath/mask')
+    got = {m.header.stamp.sec for m in rig.got['bendpath/mask']} & set(range(4000, 4025))
+    assert 4024 in got
+    assert len(got) < 25  # the node did not process the backlog
+    level, message, values = rig.wait_status(
+        lambda lvl, m, v: int(v['frames_dropped']) > start, 'dropped frames counted')
+    assert int(values['frames_processed']) < int(values['frames_received'])
+    assert float(values['input_rate_hz']) >= 0.0
+
+
+def test_parameters_change_at_run_time_and_invalid_ones_are_refused(rig):
+    results = set_parameters(rig.probe, NODE, {'overlay_alpha': 2.0})
+    assert not results[0].successful
+    assert 'not within bounds' in results[0].reason or 'range' in results[0].reason, \
+        results[0].reason
+    results = set_parameters(rig.probe, NODE, {'method': 'nope'})
+    assert not results[0].successful and "method='nope'" in results[0].reason
+    results = set_parameters(rig.probe, NODE, {'qos_depth': 5})
+    assert not results[0].successful and 'read-only' in results[0].reason
+    results = set_parameters(rig.probe, NODE, {'smoothing_tau': 'fast'})
+    assert not results[0].successful and 'type' in results[0].reason, results[0].reason
+    assert get_parameters(rig.probe, NODE, ['overlay_alpha', 'method', 'qos_depth',
+                                            'smoothing_tau']) == [0.45, 'auto', 1, 0.3]
+    ok = set_parameters(rig.probe, NODE, {'method': 'bending', 'publish_overlay': False,
+                                          'pipeline.lines.max_segments': 200})
+    assert all(r.successful for r in ok), [r.reason for r in ok]
+    assert get_parameters(rig.probe, NODE, ['method', 'pipeline.lines.max_segments']) == \
+        ['bending', 200]
+    rig.wait_status(lambda lvl, m, v: v['method'] == 'bending', 'method in diagnostics')
+    first, second = (image_msg(BGR, 'bgr8', 5000 + k, 0, 'p') for k in range(2))
+    rig.send_until(first, 'bendpath/slope')
+    rig.send_until(second, 'bendpath/slope')  # overlay of `first` would have come by now
+    assert not rig.outputs_of('bendpath/overlay', 5000, 0)
+    assert not rig.outputs_of('bendpath/overlay', 5001, 0)
+
+
+def test_sigint_exits_zero(rig):
+    assert rig.node.interrupt() == 0, rig.node.output()
