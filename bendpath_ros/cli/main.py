@@ -24,6 +24,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     'segment': ('segment', 'label masks, overlays and slopes of images (bending / forest)'),
     'synth': ('synth', 'generated plank-path scenes with exact ground truth (for eval)'),
     'eval': ('eval', 'score masks against ground truth, with fixed-mask baselines'),
+    'ablation': ('ablation', 'what each forest stage / cue adds (ground truth, baselines)'),
     'demo': ('demo', 'synthetic drive -> perceive + advise over DDS -> report and PNGs'),
     'bench-nodes': ('bench_nodes', 'live nodes: sustained rate, latency, drops, memory'),
 }
