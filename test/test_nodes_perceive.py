@@ -183,6 +183,16 @@ def test_every_output_keeps_the_header_and_the_mask_the_size(rig, index, case):
     assert (overlay.height, overlay.width, overlay.encoding) == (240, 320, 'bgr8')
 
 
+def test_weak_evidence_warns(rig):
+    flat = image_msg(np.full((240, 320), 128, np.uint8), 'mono8', 1500, 0, 'flat')
+    rig.send_until(flat, 'bendpath/slope')  # a featureless frame: no slope evidence
+    slope = rig.outputs_of('bendpath/slope', 1500, 0)[-1].vector
+    assert np.isnan(slope.z)
+    level, message, values = rig.wait_status(
+        lambda lvl, m, v: m.startswith('evidence too weak'), 'weak evidence WARN')
+    assert level == 1 and float(values['evidence']) < 0.3
+
+
 def test_compressed_input_is_processed(rig):
     msg = CompressedImage(format='jpeg')
     msg.data = cv2.imencode('.jpg', BGR)[1].tobytes()

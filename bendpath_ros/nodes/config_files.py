@@ -5,6 +5,7 @@ and range), generated from the same config dataclasses the nodes declare their
 parameters from, so they cannot drift apart (a test checks the committed files)::
 
     python -m bendpath_ros.nodes.config_files config/
+    python -m bendpath_ros.nodes.config_files --markdown   # README tables
 """
 
 from __future__ import annotations
@@ -50,11 +51,31 @@ def render(node: str) -> str:
     return render_yaml(node_specs(node), HEADERS[node], commented=('pipeline.',))
 
 
+def render_markdown(node: str) -> str:
+    """Return a Markdown table of the parameters of ``node`` (for the README)."""
+    def cell(text) -> str:
+        return str(text).replace('|', '\\|')
+    rows = ['| name | default | range | description |', '|---|---|---|---|']
+    for spec in node_specs(node):
+        default = spec.default if not isinstance(spec.default, str) else repr(spec.default)
+        rng = f'[{spec.range[0]}, {spec.range[1]}]' if spec.range is not None else ''
+        rows.append(f'| `{spec.name}` | `{cell(default)}` | {rng} | {cell(spec.description)} |')
+    return '\n'.join(rows) + '\n'
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Write both files into the directory given as the only argument."""
+    """Write both files into the directory given as the only argument.
+
+    With ``--markdown`` print the parameter tables instead.
+    """
     argv = sys.argv[1:] if argv is None else argv
+    if argv == ['--markdown']:
+        for node in HEADERS:
+            print(f'### {node}\n\n{render_markdown(node)}')
+        return 0
     if len(argv) != 1:
-        print('usage: python -m bendpath_ros.nodes.config_files CONFIG_DIR', file=sys.stderr)
+        print('usage: python -m bendpath_ros.nodes.config_files CONFIG_DIR | --markdown',
+              file=sys.stderr)
         return 2
     for node in HEADERS:
         path = Path(argv[0]) / f'{node}.yaml'
