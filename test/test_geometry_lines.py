@@ -154,3 +154,24 @@ def test_projection_angle_quadrants_eq4_8():
     # vectorised with broadcasting
     out = projection_angle(np.array([[110, 110.], [110, 90.]]), c)
     np.testing.assert_allclose(out, [math.pi / 4, -math.pi / 4])
+
+
+def test_refine_segments_recovers_subpixel_edge():
+    # a dark/bright edge along y = 100.3 + 0.2 (x - 50) (pixel-centre coordinates), each
+    # pixel shaded by the signed distance of its centre to the line (1-pixel ramp)
+    yy, xx = np.mgrid[0:300, 0:400].astype(float)
+    sd = (yy - (100.3 + 0.2 * (xx - 50))) / math.hypot(1, 0.2)
+    img = (60 + 140 * np.clip(0.5 + sd, 0, 1)).round().astype(np.uint8)
+    # a detection off by 1.2 px and rotated by about 0.6 degrees
+    x1, x2 = 60.0, 340.0
+    seg = np.array([[x1, 100.3 + 0.2 * (x1 - 50) + 1.2, x2, 100.3 + 0.2 * (x2 - 50) - 0.6]])
+    out = lines_mod.refine_segments(img, seg, LineConfig(), window=3)
+
+    def dist(p):  # distance of points to the true edge line (pixel-centre coordinates)
+        return np.abs(0.2 * (p[:, 0] - 50) + 100.3 - p[:, 1]) / math.hypot(1, 0.2)
+
+    assert np.all(dist(out.reshape(-1, 2)) < 0.15)
+    assert np.all(dist(seg.reshape(-1, 2)) > 0.3)
+    # a refinement that would jump further than the window is rejected
+    far = seg + np.array([0, 8.0, 0, 8.0])
+    np.testing.assert_array_equal(lines_mod.refine_segments(img, far, LineConfig(), 2), far)

@@ -66,6 +66,17 @@ class LineConfig:
         'description': 'LSD gradient quantisation bound; larger ignores weak gradients and '
                        'runs faster (OpenCV default 2.0)',
         'range': (0.5, 20.0)})
+    refine_segments: int = field(default=150, metadata={
+        'description': 'the longest segments found at the working resolution are re-fitted '
+                       'to the full-resolution edge (sub-pixel); 0 disables',
+        'range': (0, 5000)})
+    refine_samples: int = field(default=16, metadata={
+        'description': 'edge samples per refined segment',
+        'range': (4, 64)})
+    refine_window: float = field(default=1.5, metadata={
+        'description': 'half-width of the refinement profile in working-resolution pixels '
+                       '(full-resolution half-width = round(refine_window * W / w), 2..8)',
+        'range': (0.5, 4.0)})
     lsd_refine: bool = field(default=True, metadata={
         'description': 'LSD_REFINE_STD (split curved segments) instead of LSD_REFINE_NONE'})
 
@@ -226,7 +237,100 @@ def detect_segments(image: np.ndarray, config: LineConfig | None = None) -> np.n
     if pre < 0.999:
         fx, fy = w / sw, h / sh
         seg = (seg + 0.5) * np.array([fx, fy, fx, fy]) - 0.5
-    return filter_segments(seg, cfg)
+    seg = filter_segments(seg, cfg)
+    if cfg.refine_segments > 0 and total < 0.999 and len(seg):
+        win = max(2, min(8, round(cfg.refine_window / total)))
+        seg = refine_segments(grey, seg, cfg, window=win)
+    return seg
+
+
+def refine_segments(grey: np.ndarray, segments: np.ndarray, config: LineConfig | None = None,
+                    window: int = 3) -> np.ndarray:
+    """Re-fit the longest segments to the full-resolution edge (sub-pixel), vectorised.
+
+    LSD runs at the working resolution; its lines are then off by a fraction of a working
+    pixel, i.e. by up to a few full-resolution pixels, which costs vanishing-point
+    accuracy.  For each of the ``config.refine_segments`` longest segments, the grey
+    profile across the segment is sampled (bilinear, ``cv2.remap``) at
+    ``config.refine_samples`` points along it and ``2 * window + 1`` offsets along its
+    normal; the edge of each profile is the extremum of the central difference, located
+    to sub-pixel precision by a parabola; a weighted total-least-squares line through the
+    edge points (weights = gradient magnitude) replaces the segment's line and the
+    endpoints are projected onto it.  A fit that moves an endpoint by more than
+    ``window`` pixels or turns the line by more than 3 degrees is rejected (the segment
+    is kept as it was).
+
+    Parameters
+    ----------
+    grey : (H, W) uint8 array
+        The full-resolution grey image the segments belong to.
+    segments : (N, 4) array, longest first
+    config : LineConfig, optional
+    window : int
+        Half-width of the normal profile, full-resolution pixels.
+
+    Returns
+    -------
+    (N, 4) float64 array (a copy).
+    """
+    cfg = config or LineConfig()
+    seg = np.array(segments, dtype=np.float64).reshape(-1, 4)
+    k = min(len(seg), int(cfg.refine_segments))
+    if k == 0 or grey.size == 0:
+        return seg
+    sub = seg[:k]
+    p1, p2 = sub[:, 0:2], sub[:, 2:4]
+    d = p2 - p1
+    ln = np.hypot(d[:, 0], d[:, 1])
+    u = d / np.maximum(ln, 1e-12)[:, None]
+    nrm = np.stack([-u[:, 1], u[:, 0]], axis=1)
+    m = int(cfg.refine_samples)
+    tpos = np.linspace(0.1, 0.9, m)
+    offs = np.arange(-window, window + 1, dtype=np.float64)
+    # (k, m, o) sample grid
+    base = p1[:, None, :] + tpos[None, :, None] * d[:, None, :]
+    pts = base[:, :, None, :] + offs[None, None, :, None] * nrm[:, None, None, :]
+    mapx = pts[..., 0].reshape(k * m, -1).astype(np.float32)
+    mapy = pts[..., 1].reshape(k * m, -1).astype(np.float32)
+    prof = cv2.remap(grey, mapx, mapy, cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
+    inside = ((mapx >= 0) & (mapx <= grey.shape[1] - 1) & (mapy >= 0)
+              & (mapy <= grey.shape[0] - 1)).all(axis=1)
+    g = np.abs(prof[:, 2:] - prof[:, :-2]) * 0.5          # derivative at offsets[1:-1]
+    j = np.argmax(g, axis=1)
+    rows = np.arange(g.shape[0])
+    jj = np.clip(j, 1, g.shape[1] - 2)
+    a, b, c = g[rows, jj - 1], g[rows, jj], g[rows, jj + 1]
+    den = a - 2 * b + c
+    with np.errstate(divide='ignore', invalid='ignore'):
+        delta = np.where(den < 0, 0.5 * (a - c) / den, 0.0)
+    delta = np.clip(delta, -0.5, 0.5)
+    interior = (j >= 1) & (j <= g.shape[1] - 2)
+    shift = offs[1:-1][jj] + delta                          # along the normal, pixels
+    peak = b.reshape(k, m)
+    wgt = np.where((interior & inside).reshape(k, m), peak, 0.0)
+    med = np.median(peak, axis=1, keepdims=True)
+    wgt = np.where(peak >= 0.5 * med, wgt, 0.0)
+    q = base + shift.reshape(k, m)[..., None] * nrm[:, None, :]
+    wsum = wgt.sum(axis=1)
+    ok = (wsum > 0) & ((wgt > 0).sum(axis=1) >= 4)
+    wn = wgt / np.maximum(wsum, 1e-12)[:, None]
+    cen = np.einsum('km,kmi->ki', wn, q)
+    r = q - cen[:, None, :]
+    sxx = np.einsum('km,km->k', wn, r[..., 0] ** 2)
+    syy = np.einsum('km,km->k', wn, r[..., 1] ** 2)
+    sxy = np.einsum('km,km->k', wn, r[..., 0] * r[..., 1])
+    ang = 0.5 * np.arctan2(2 * sxy, sxx - syy)
+    nu = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    nu = np.where(np.sum(nu * u, axis=1, keepdims=True) < 0, -nu, nu)
+    # project the old endpoints on the new line
+    e1 = cen + np.sum((p1 - cen) * nu, axis=1, keepdims=True) * nu
+    e2 = cen + np.sum((p2 - cen) * nu, axis=1, keepdims=True) * nu
+    moved = np.maximum(np.hypot(*(e1 - p1).T), np.hypot(*(e2 - p2).T))
+    turn = np.abs(np.sum(nu * nrm, axis=1))                # sin of the rotation
+    ok &= (moved <= window) & (turn <= math.sin(math.radians(3.0)))
+    seg[:k] = np.where(ok[:, None], np.concatenate([e1, e2], axis=1), sub)
+    return seg
 
 
 def filter_segments(segments: np.ndarray, config: LineConfig | None = None) -> np.ndarray:
