@@ -320,6 +320,7 @@ class _Look:
     clouds: np.ndarray
     shade: np.ndarray
     tree: np.ndarray
+    offset: np.ndarray
     grass_rgb: np.ndarray
     soil_rgb: np.ndarray
     wood_rgb: np.ndarray
@@ -330,6 +331,7 @@ class _Look:
     sky_hor: np.ndarray
     tree_rgb: np.ndarray
     plank_tint: np.ndarray
+    plank_tint_t: np.ndarray
     plank_ext: np.ndarray
     sun: np.ndarray
     ambient: float
@@ -339,8 +341,27 @@ class _Look:
 
 
 def _look_f32(**kw) -> _Look:
+    kw['plank_tint_t'] = np.ascontiguousarray(kw['plank_tint'].T)
     return _Look(**{k: v.astype(np.float32) if isinstance(v, np.ndarray) else v
                     for k, v in kw.items()})
+
+
+_TEXTURE_BANKS = 8
+
+
+@functools.lru_cache(maxsize=_TEXTURE_BANKS)
+def _textures(bank: int) -> dict:
+    """Draw the five periodic textures of one bank (about 15 ms; cached).
+
+    Seeds share ``seed % _TEXTURE_BANKS`` banks, each seed shifting the ground textures by
+    its own offset, so a data set of many seeds does not pay the FFTs per frame.
+    """
+    rng = np.random.default_rng([bank, 78])
+    return dict(grass=_periodic_noise(rng, 1.1, low_cut=2.0),
+                wood=_periodic_noise(rng, 1.4, aniso=(1.0, 12.0)),
+                clouds=_periodic_noise(rng, 1.6, low_cut=1.0),
+                shade=_periodic_noise(rng, 2.0, low_cut=1.0),
+                tree=_periodic_noise(rng, 1.5, low_cut=1.0))
 
 
 @functools.lru_cache(maxsize=16)
@@ -356,11 +377,8 @@ def _look(seed: int) -> _Look:
     weather = rng.uniform(0, 1)
     wood = np.array([0.55, 0.38, 0.22]) * (1 - weather) + np.array([0.55, 0.52, 0.48]) * weather
     return _look_f32(
-        grass=_periodic_noise(rng, 1.1, low_cut=2.0),
-        wood=_periodic_noise(rng, 1.4, aniso=(1.0, 12.0)),
-        clouds=_periodic_noise(rng, 1.6, low_cut=1.0),
-        shade=_periodic_noise(rng, 2.0, low_cut=1.0),
-        tree=_periodic_noise(rng, 1.5, low_cut=1.0),
+        **_textures(seed % _TEXTURE_BANKS),
+        offset=rng.uniform(0.0, _TEX, 2),
         grass_rgb=grass * rng.uniform(0.8, 1.2, 3),
         soil_rgb=np.array([0.40, 0.32, 0.24]) * rng.uniform(0.8, 1.2, 3),
         wood_rgb=wood * rng.uniform(0.85, 1.15, 3),
@@ -520,20 +538,26 @@ def _fence_hits(spec: SceneSpec, oy: float, dx, dy, dz, t_limit):
         sag = 0.06 * (1.0 - (2.0 * u - 1.0) ** 2)
         hw = 0.0175
         rail = (np.abs(h - (top - hw - sag)) < hw) | (np.abs(h - (0.5 * top - sag)) < hw)
-    m = np.flatnonzero(post | (rail & (h <= top)))
-    # nearest material candidate per ray: sort by t, keep each ray's first
-    m = m[np.argsort(t[m], kind='stable')]
-    _, first = np.unique(idx[m], return_index=True)
-    m = m[first]
+    material = post | (rail & (h <= top))
     out_t = np.full(n, _FAR, np.float32)
     out_side = np.zeros(n, np.uint8)
     out_s = np.zeros(n, np.float32)
     out_h = np.zeros(n, np.float32)
-    j = idx[m]
-    out_t[j] = t[m]
-    out_side[j] = side[m]
-    out_s[j] = s_t[m]
-    out_h[j] = np.where(post[m], -1.0 - h[m], h[m])
+    enc_h = np.where(post, -1.0 - h, h)
+    # groups (plane, each cylinder root of each side) have unique rays each: assigning them
+    # in turn where nearer than what is there keeps the nearest material hit per ray
+    start = 0
+    for g in c_idx:
+        stop = start + g.size
+        sel = start + np.flatnonzero(material[start:stop])
+        j = idx[sel]
+        better = t[sel] < out_t[j]
+        sel, j = sel[better], j[better]
+        out_t[j] = t[sel]
+        out_side[j] = side[sel]
+        out_s[j] = s_t[sel]
+        out_h[j] = enc_h[sel]
+        start = stop
     return out_t, out_side, out_s, out_h
 
 
@@ -558,6 +582,18 @@ def _ground_coords(spec: SceneSpec, x: np.ndarray, z: np.ndarray):
     s = np.where(on_arc, zb + r0 * phi, z)
     d = np.where(on_arc, sg * (r - r0), x)
     return s, d, ~on_arc | (phi <= math.pi)
+
+
+def _put(dst: np.ndarray, idx: np.ndarray, src: np.ndarray) -> None:
+    """``dst[:, idx] = src`` for ``(3, N)`` arrays, channel by channel (~5x faster)."""
+    for ch in range(dst.shape[0]):
+        dst[ch][idx] = src[ch]
+
+
+def _haze(rgb: np.ndarray, dist: np.ndarray, look: _Look) -> np.ndarray:
+    """Blend colours ``(3, N)`` towards the horizon sky with distance (180 m scale)."""
+    haze = 1.0 - np.exp(np.minimum(dist, 1e4) * np.float32(-1.0 / 180.0))
+    return rgb + (look.sky_hor[:, None] - rgb) * haze
 
 
 @functools.lru_cache(maxsize=4)
@@ -629,9 +665,10 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
         # crosses a fence surface on its way there: skip those rays
         zb = spec.bend_start_m if spec.bend_curvature != 0.0 else np.inf
         inside = (np.abs(t_ground * dx) < half_fence) & (t_ground * dz < zb)
-        if spec.slope_rad <= 0.0 and oy > spec.fence_height_m + 0.1:
-            # nor does a level or rising ray when the ground never rises above Y = 0
-            inside |= dy >= 0
+        if oy > spec.fence_height_m + 0.1:
+            # nor does a ray that starts above the fence band and rises at least as fast as
+            # the ground (gradient max(tan G, 0)): it never enters the band
+            inside |= dy >= np.float32(max(tg, 0.0)) * np.sqrt(np.maximum(1.0 - dy * dy, 0.0))
         c = np.flatnonzero(~inside)
         t_f[c], side_f[c], s_fence[c], h_fence[c] = _fence_hits(
             spec, oy, dx[c], dy[c], dz[c], t_ground[c])
@@ -678,12 +715,10 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
     # colours are built channel-first, (3, N) RGB float32: broadcasting over a long inner
     # axis is several times faster than over (N, 3)
     img = np.empty((3, n), np.float32)
-    dist = np.zeros(n, np.float32)
-    dist[idx_g], dist[idx_l], dist[idx_r] = tgd, t_f[idx_l], t_f[idx_r]
 
     # ground colour: grass / soil texture in world XZ (about 40 texels per metre)
-    gu = gx * 36.0
-    gv = (gz + np.float32(spec.travel_m)) * 40.0
+    gu = gx * 36.0 + look.offset[0]
+    gv = (gz + np.float32(spec.travel_m)) * 40.0 + look.offset[1]
     n1 = _sample(look.grass, gu, gv)
     soil = np.clip((_sample(look.grass, gu * 0.11 + 17.0, gv * 0.11 + 5.0) - 0.45) * 4.0,
                    0.0, 1.0)
@@ -700,21 +735,23 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
         gap_vis = np.clip(spec.plank_gap_m / footprint, 0.0, 1.0)
         shade *= np.where(frac > 1.0 - spec.plank_gap_m / spec.plank_pitch_m,
                           1.0 - 0.8 * gap_vis, 1.0)
-    wood = (look.wood_rgb * look.plank_tint[pidx]).T * shade
+    tint = look.plank_tint_t  # (3, 512)
+    wood = np.stack([tint[ch][pidx] * (look.wood_rgb[ch] * shade) for ch in range(3)])
     if spec.kerb_width_m > 0:
         kerb = np.flatnonzero(np.abs(pd) > half_w - spec.kerb_width_m)
         kgrain = _sample(look.wood, ps[kerb] * 4.0, pd[kerb] * 200.0)
-        wood[:, kerb] = look.kerb_rgb[:, None] * (0.8 + 0.4 * kgrain)
-    col[:, p] = wood
+        _put(wood, kerb, look.kerb_rgb[:, None] * (0.8 + 0.4 * kgrain))
+    _put(col, p, wood)
     # sun on the ground planes (normal (0, 1, -tan G) on the far plane), canopy shadows
     n_far = np.array([0.0, 1.0, -tg]) / math.hypot(1.0, tg)
     sun_k = (1.0 - look.overcast) * 0.7
     light = np.where(far_plane, look.ambient + sun_k * max(float(n_far @ look.sun), 0.0),
                      look.ambient + sun_k * max(float(look.sun[1]), 0.0)).astype(np.float32)
     if spec.shadows:
-        sh = _sample(look.shade, gx * 6.0 + 11.0, (gz + np.float32(spec.travel_m)) * 6.0)
+        sh = _sample(look.shade, gx * 6.0 + look.offset[1],
+                     (gz + np.float32(spec.travel_m)) * 6.0 + look.offset[0])
         light *= 1.0 - (1.0 - look.overcast) * 0.45 * np.clip((sh - 0.5) * 5.0, 0.0, 1.0)
-    img[:, idx_g] = col * light
+    _put(img, idx_g, _haze(col * light, tgd, look))
 
     # fences: posts with vertical grain, rails / ropes with grain along the fence
     base = look.fence_rgb if spec.fence_style == 'rails' else look.rope_rgb
@@ -729,7 +766,7 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
         face = look.ambient + sun_k * abs(float(look.sun[0])) * 0.9 + 0.05 * side
         c = np.where(is_post, 0.8, 0.0) * look.fence_rgb[:, None] + \
             np.where(is_post, 0.0, 1.0) * base[:, None]
-        img[:, idx] = c * ((0.75 + 0.5 * fg) * face)
+        _put(img, idx, _haze(c * ((0.75 + 0.5 * fg) * face), t_f[idx], look))
 
     # sky gradient with clouds, treeline
     hor = np.clip(elev / 0.6, 0.0, 1.0)
@@ -738,11 +775,9 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
         0.35 * np.clip((cl - 0.45) * 3.0, 0.0, 1.0)
     tcol = look.tree_rgb[:, None] * (0.6 + 0.8 * _sample(look.tree, azim * 400.0,
                                                           elev * 400.0))
-    img[:, idx_n] = np.where(treeline, tcol, sky_rgb)
+    _put(img, idx_n, np.where(treeline, tcol, sky_rgb))
 
-    # haze with distance, then the camera: gain, vignetting, noise, gamma
-    haze = 1.0 - np.exp(np.minimum(dist, 1e4) * np.float32(-1.0 / 180.0))
-    img += (look.sky_hor[:, None] - img) * haze
+    # the camera: gain, vignetting, noise, gamma
     img *= vig * np.float32(look.gain * 255.0)
     rgb = cv2.merge([img[2].reshape(h_img, w_img), img[1].reshape(h_img, w_img),
                      img[0].reshape(h_img, w_img)])  # BGR
