@@ -34,28 +34,41 @@ def test_threshold_and_in_sample_iou_match_brute_force():
     truths = _random_truths()
     base = average_mask(truths)
     avg = base.average()
-    best = (-1.0, None)
-    for tau in THRESHOLD_GRID:
-        fixed = avg >= tau
-        s = summarise([confusion(fixed, t, ig) for t, ig in truths])
-        if s.dataset_iou > best[0] + 1e-12:
-            best = (s.dataset_iou, tau)
-    assert base.in_sample_iou == pytest.approx(best[0])
-    assert base.threshold == pytest.approx(best[1])
+    tau = _brute_best(truths, avg)
+    assert base.threshold == pytest.approx(tau)
+    s = summarise([confusion(avg >= tau, t, ig) for t, ig in truths])
+    assert base.in_sample_iou == pytest.approx(s.dataset_iou)
     fixed = base.mask(truths[0][0].shape)
     s = summarise([confusion(fixed, t, ig) for t, ig in truths])
     assert s.dataset_iou == pytest.approx(base.in_sample_iou)
 
 
-def test_leave_one_out_is_the_average_of_the_other_frames():
+def _brute_best(truths, avg):
+    best = (-1.0, None)
+    for tau in THRESHOLD_GRID:
+        s = summarise([confusion(avg >= tau, t, ig) for t, ig in truths])
+        if s.dataset_iou > best[0] + 1e-12:
+            best = (s.dataset_iou, tau)
+    return best[1]
+
+
+def test_leave_one_out_uses_only_the_other_frames():
     truths = _random_truths(n=5, seed=3)
     base = average_mask(truths)
     for i, (t, ig) in enumerate(truths):
         others = [p for j, p in enumerate(truths) if j != i]
         pos = sum((tt & ~ii).astype(float) for tt, ii in others)
         cnt = sum((~ii).astype(float) for _, ii in others)
-        expect = np.where(cnt > 0, pos / np.maximum(cnt, 1), 0.0) >= base.threshold
-        np.testing.assert_array_equal(base.leave_one_out(t, ig), expect)
+        avg = np.where(cnt > 0, pos / np.maximum(cnt, 1), 0.0)
+        tau = _brute_best(others, avg)
+        mask, got_tau = base.leave_one_out(t, ig)
+        assert got_tau == pytest.approx(tau)
+        np.testing.assert_array_equal(mask, avg >= tau - 1e-12)
+        # the same as building the baseline from the other frames alone
+        np.testing.assert_array_equal(mask, average_mask(others).mask(t.shape))
+    single = average_mask(truths[:1])
+    mask, tau = single.leave_one_out(*truths[0])
+    assert not mask.any() and tau != tau
 
 
 def test_best_threshold_prefers_the_majority_pixels():

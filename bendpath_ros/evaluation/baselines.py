@@ -8,9 +8,9 @@
     found exactly from the accumulated sums over a grid of thresholds
     (:func:`best_threshold`);
   * *in-sample* uses the average of all frames, the scored frame included;
-  * *leave-one-out* (LOO) scores every frame with the average of the **other** frames
-    (same threshold), which is what a fixed mask achieves on a frame it has not seen.
-    (The threshold itself is chosen in-sample; one frame moves it negligibly.)
+  * *leave-one-out* (LOO) scores every frame with the average of the **other** frames,
+    thresholded at the threshold best for those other frames, which is what a fixed mask
+    achieves on a frame it has not seen.
 
 - **Bottom trapezoid**: a fixed, untuned geometric prior -- the path is the trapezoid from
   the bottom corners region (x in [0.1, 0.9] W at the bottom row) narrowing to
@@ -42,6 +42,14 @@ def _to_grid(a: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
                       interpolation=cv2.INTER_NEAREST).astype(bool)
 
 
+def _fit(avg: np.ndarray, shape: tuple[int, int], tau: float) -> np.ndarray:
+    """Threshold an average mask (resized linearly to ``shape`` first when needed)."""
+    if avg.shape != tuple(shape):
+        avg = cv2.resize(avg.astype(np.float32), (shape[1], shape[0]),
+                         interpolation=cv2.INTER_LINEAR)
+    return avg >= tau - 1e-12
+
+
 def best_threshold(pos: np.ndarray, count: np.ndarray, grid=THRESHOLD_GRID
                    ) -> tuple[float, float]:
     """Threshold of the average mask with the best in-sample dataset IoU.
@@ -62,22 +70,30 @@ def best_threshold(pos: np.ndarray, count: np.ndarray, grid=THRESHOLD_GRID
     Returns
     -------
     (tau, iou) : the best threshold (the smallest among ties) and its dataset IoU.
+
+    Notes
+    -----
+    Computed with one ``searchsorted`` and two weighted ``bincount`` over the pixels, so it
+    is cheap enough to run again for every leave-one-out frame.
     """
+    grid = np.asarray(grid, float)
     with np.errstate(divide='ignore', invalid='ignore'):
         avg = np.where(count > 0, pos / count, 0.0).ravel()
-    order = np.argsort(avg, kind='stable')
-    a_sorted = avg[order]
-    cpos = np.concatenate([[0.0], np.cumsum(pos.ravel()[order])])
-    cneg = np.concatenate([[0.0], np.cumsum((count - pos).ravel()[order])])
-    grid = np.asarray(grid, float)
-    idx = np.searchsorted(a_sorted, grid - 1e-12, side='left')
-    tp = cpos[-1] - cpos[idx]
-    fp = cneg[-1] - cneg[idx]
-    fn = cpos[idx]
+    # k = number of thresholds a pixel passes (avg >= tau - 1e-12, as in AverageMask._fit);
+    # it is positive for the thresholds tau_j with j < k
+    k = np.searchsorted(grid - 1e-12, avg, side='right')
+    bins = grid.size + 1
+    bpos = np.bincount(k, weights=pos.ravel(), minlength=bins)
+    bneg = np.bincount(k, weights=(count - pos).ravel(), minlength=bins)
+    above_pos = np.cumsum(bpos[::-1])[::-1]  # sum over k' >= k
+    above_neg = np.cumsum(bneg[::-1])[::-1]
+    tp = above_pos[1:]
+    fp = above_neg[1:]
+    fn = above_pos[0] - tp
     with np.errstate(divide='ignore', invalid='ignore'):
         iou = np.where(tp + fp + fn > 0, tp / (tp + fp + fn), 0.0)
-    k = int(np.argmax(iou))
-    return float(grid[k]), float(iou[k])
+    j = int(np.argmax(iou))
+    return float(grid[j]), float(iou[j])
 
 
 @dataclass(frozen=True)
@@ -111,29 +127,30 @@ class AverageMask:
         with np.errstate(divide='ignore', invalid='ignore'):
             return np.where(self.count > 0, self.pos / self.count, 0.0)
 
-    def _fit(self, avg: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-        if avg.shape != tuple(shape):
-            avg = cv2.resize(avg.astype(np.float32), (shape[1], shape[0]),
-                             interpolation=cv2.INTER_LINEAR)
-        return avg >= self.threshold - 1e-12
-
     def mask(self, shape: tuple[int, int]) -> np.ndarray:
         """Return the in-sample fixed mask at ``shape`` (bool)."""
-        return self._fit(self.average(), shape)
+        return _fit(self.average(), shape, self.threshold)
 
-    def leave_one_out(self, truth: np.ndarray, ignore: np.ndarray | None) -> np.ndarray:
-        """Return the fixed mask of all frames but this one (its truth and ignore mask given).
+    def leave_one_out(self, truth: np.ndarray, ignore: np.ndarray | None,
+                      grid=THRESHOLD_GRID) -> tuple[np.ndarray, float]:
+        """Return the fixed mask of all frames but this one, and its threshold.
 
-        With a single frame there is nothing left: the mask is empty.
+        The frame (its truth and ignore mask given) is taken out of the sums, and the
+        threshold is chosen again on the remaining frames (:func:`best_threshold`), so
+        nothing of the scored frame enters its mask.  With a single frame there is nothing
+        left: the mask is empty.
         """
         shape = truth.shape
         t = _to_grid(truth, self.shape)
         valid = np.ones(self.shape, bool) if ignore is None else ~_to_grid(ignore, self.shape)
         pos = self.pos - (t & valid)
         count = self.count - valid
+        if self.n_frames <= 1:
+            return np.zeros(shape, bool), float('nan')
+        tau, _ = best_threshold(pos, count, grid)
         with np.errstate(divide='ignore', invalid='ignore'):
             avg = np.where(count > 0, pos / count, 0.0)
-        return self._fit(avg, shape)
+        return _fit(avg, shape, tau), tau
 
 
 class AverageAccumulator:

@@ -26,8 +26,14 @@ def _fmt(v: float, digits: int = 3) -> str:
 
 
 def _row_name(result: EvalResult, row: str, cs: str) -> str:
-    if row in BASELINE_ROWS[:2]:
+    if row == BASELINE_ROWS[0]:
         return f'{row}, t={result.baselines[cs].threshold:.2f}'
+    if row == BASELINE_ROWS[1]:
+        taus = [f['loo_threshold'][cs] for f in result.frames
+                if math.isfinite(f['loo_threshold'].get(cs, math.nan))]
+        if taus:
+            lo, hi = min(taus), max(taus)
+            return f'{row}, t={lo:.2f}' if lo == hi else f'{row}, t={lo:.2f}..{hi:.2f}'
     return row
 
 
@@ -42,7 +48,8 @@ def markdown_report(result: EvalResult, command: str | None = None) -> str:
               'per-image mean over frames with a defined score (n undef. = empty truth and '
               'prediction). Baselines computed in this run: the fixed average mask (threshold '
               't chosen for its best in-sample dataset IoU; leave-one-out = average of the '
-              'other frames) and the fixed bottom trapezoid.', '']
+              'other frames at the threshold best for them) and the fixed bottom '
+              'trapezoid.', '']
     for cs in result.class_sets:
         lines += [f'## {_VARIANT_TITLE[cs]}', '',
                   '| method | dataset IoU | mean IoU | median IoU | dataset error | '
@@ -91,7 +98,8 @@ def json_report(result: EvalResult, command: str | None = None) -> dict:
             'scores': {r: {cs: c.as_dict() for cs, c in d.items()}
                        for r, d in f['scores'].items()},
             'slope_true': f['slope_true'], 'slope_pred': f['slope_pred'],
-            'motion_pred': f['motion_pred'], 'ms': f['ms'], 'errors': f['errors']})
+            'motion_pred': f['motion_pred'], 'ms': f['ms'], 'errors': f['errors'],
+            'loo_threshold': f['loo_threshold']})
     return {
         'command': command, 'dataset': str(result.dataset.root),
         'layout': result.dataset.layout, 'n_frames': len(result.frames),

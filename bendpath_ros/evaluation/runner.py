@@ -126,6 +126,7 @@ def _score_frame(i: int) -> dict:
                         for cs in st['class_sets']}
     trap = trapezoid_mask(shape)
     rows = {r: {} for r in BASELINE_ROWS}
+    loo_tau = {}
     for cs in st['class_sets']:
         t = _class_truth(truth, cs)
         base: AverageMask = st['baselines'][cs]
@@ -133,14 +134,14 @@ def _score_frame(i: int) -> dict:
         if key not in st['mask_cache']:
             st['mask_cache'][key] = base.mask(shape)
         rows[BASELINE_ROWS[0]][cs] = confusion(st['mask_cache'][key], t, truth.ignore)
-        rows[BASELINE_ROWS[1]][cs] = confusion(base.leave_one_out(t, truth.ignore), t,
-                                               truth.ignore)
+        loo, loo_tau[cs] = base.leave_one_out(t, truth.ignore)
+        rows[BASELINE_ROWS[1]][cs] = confusion(loo, t, truth.ignore)
         rows[BASELINE_ROWS[2]][cs] = confusion(trap if cs != 'side' else np.zeros_like(t),
                                                t, truth.ignore)
     scores.update(rows)
     return {'id': frame.id, 'shape': list(shape), 'scores': scores,
             'slope_true': truth.slope_rad, 'slope_pred': slope_pred,
-            'motion_pred': motion_pred, 'ms': ms, 'errors': errors}
+            'motion_pred': motion_pred, 'ms': ms, 'errors': errors, 'loo_threshold': loo_tau}
 
 
 def evaluate(dataset: Dataset, methods: Mapping[str, MethodFn], *, jobs: int = 1,
