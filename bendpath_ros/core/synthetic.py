@@ -26,6 +26,17 @@ Ground truth
 surface it stands on* (the near flat section), i.e. the sign convention of Eq. 33 / Table 3:
 positive = up-sloping (accelerate), negative = down-sloping (brake).  It is 0 when the
 sloped section starts beyond ``SceneSpec.lookahead_m`` or the scene is flat.
+
+Cost: about 30-40 ms per 640x480 frame on one core (``bendpath synth`` prints the median);
+textures come from a few cached banks shared by all seeds.
+
+Examples
+--------
+>>> scene = render_scene(SceneSpec(width=160, height=120, focal_px=130.0, slope_rad=0.1))
+>>> scene.image.shape, scene.mask.shape, scene.slope_rad
+((120, 160, 3), (120, 160), 0.1)
+>>> int(scene.mask[110, 80])  # the planks right in front of the camera
+1
 """
 
 from __future__ import annotations

@@ -210,7 +210,7 @@ def trapezoid_mask(shape: tuple[int, int], bottom=(0.1, 0.9), top=(0.4, 0.6),
     Examples
     --------
     >>> m = trapezoid_mask((4, 10))
-    >>> m[0].any(), bool(m[-1, 5]), bool(m[-1, 0])
+    >>> bool(m[0].any()), bool(m[-1, 5]), bool(m[-1, 0])
     (False, True, False)
     """
     h, w = shape
