@@ -136,3 +136,19 @@ def test_ycor_layout_path_strict_and_ignore(tmp_path):
         open_dataset(tmp_path / 'iid000001')
     with pytest.raises(ValueError, match='not a directory'):
         open_dataset(tmp_path / 'missing')
+
+
+def test_trail_mask_layout(tmp_path):
+    for i, col in enumerate((2, 5)):
+        d = tmp_path / f'x{i}'
+        d.mkdir()
+        m = np.zeros((6, 8), np.uint8)
+        m[3:, col:col + 3] = 255
+        cv2.imwrite(str(d / 'trail_mask.png'), m)
+        cv2.imwrite(str(d / 'rgb.jpg'), np.zeros((6, 8, 3), np.uint8))
+    ds = open_dataset(tmp_path, limit=2)
+    assert ds.layout == 'trail_mask' and not ds.has_strict and len(ds.frames) == 2
+    t = ds.frames[1].load_truth()
+    assert t.ignore is None and t.path.sum() == 9 and t.path[3:, 5:8].all()
+    with pytest.raises(ValueError, match='limit'):
+        open_dataset(tmp_path, limit=0)
