@@ -29,10 +29,10 @@
     max_decel: 1.0
     # acceleration per radian of slope, a = gain*|G| (m/s^2/rad), Table 3 strength [0.0, 100.0]
     gain: 5.0
-    # dead band: |G| above this leaves maintain (rad, 0.035 = 2 deg) [0.0, 0.5]
-    slope_enter_rad: 0.035
+    # dead band: |G| above this leaves maintain (rad, default 2 deg as core.slope.motion_for_slope) [0.0, 0.5]
+    slope_enter_rad: 0.03490658503988659
     # hysteresis: |G| below this returns to maintain (rad, <= slope_enter_rad) [0.0, 0.5]
-    slope_exit_rad: 0.0175
+    slope_exit_rad: 0.017453292519943295
     # fail-safe: slopes with a lower confidence are not trusted (0..1) [0.0, 1.0]
     min_confidence: 0.3
     # fail-safe: brake when no slope arrived for this long, s [0.01, 60.0]

@@ -49,13 +49,19 @@
     #     # hard cap on the number of segments returned (longest kept) [0, 20000]
     #     max_segments: 600
     #     # working resolution of LSD: max(H, W) is brought down to this (LSD Gaussian subsampling, INTER_AREA beyond lsd_scale); bounds the time of any input size [32, 8192]
-    #     max_side: 320
+    #     max_side: 256
     #     # segments shorter than this (full-resolution pixels) are dropped [0.0, 1000.0]
     #     min_length: 8.0
     #     # smallest Gaussian subsampling factor LSD applies itself (OpenCV default 0.8); larger reductions are done by INTER_AREA first [0.1, 1.0]
-    #     lsd_scale: 0.5
+    #     lsd_scale: 0.4
     #     # LSD gradient quantisation bound; larger ignores weak gradients and runs faster (OpenCV default 2.0) [0.5, 20.0]
     #     lsd_quant: 4.0
+    #     # the longest segments found at the working resolution are re-fitted to the full-resolution edge (sub-pixel); 0 disables [0, 5000]
+    #     refine_segments: 150
+    #     # edge samples per refined segment [4, 64]
+    #     refine_samples: 16
+    #     # half-width of the refinement profile in working-resolution pixels (full-resolution half-width = round(refine_window * W / w), 2..8) [0.5, 4.0]
+    #     refine_window: 1.5
     #     # LSD_REFINE_STD (split curved segments) instead of LSD_REFINE_NONE
     #     lsd_refine: true
     #   vanishing:
@@ -74,7 +80,7 @@
     #     # a segment supports a vanishing point when the angle between it and the line from its midpoint to the point is below this, degrees [0.1, 20.0]
     #     inlier_angle_deg: 1.5
     #     # distinct hypotheses kept for the Manhattan triplet search [2, 64]
-    #     max_candidates: 16
+    #     max_candidates: 12
     #     # a hypothesis is suppressed when this fraction of its inlier length is shared with a stronger chosen one [0.0, 1.0]
     #     overlap_suppress: 0.5
     #     # smallest plausible focal length, in units of max(H, W) [0.05, 10.0]
@@ -92,7 +98,7 @@
     #     # refinement inliers also need the endpoint distance (length / 2) * sin(theta) below this many pixels (0 = angle only); never tighter than 0.25 degrees [0.0, 20.0]
     #     inlier_px: 0.0
     #     # least-squares refinement rounds on the inliers [0, 20]
-    #     refine_iterations: 3
+    #     refine_iterations: 2
     #     # a point with fewer inlier segments is completed from the other two [2, 100]
     #     min_inliers: 3
     #     # inliers of the second best supported point for confidence 1 [1, 1000]
@@ -186,6 +192,24 @@
     #     rival_margin_rad: 0.04363323129985824
     #     # least consensus support (pixels of segment length) on EACH side of the MVP-VP3 vanishing line for a sloped surface vanishing point [0.0, 100000.0]
     #     min_side_support_px: 40.0
+    #     # transverse boards: segments within this angle (rad) of the image horizontal [0.0, 0.5]
+    #     board_max_tilt_rad: 0.13962634015954636
+    #     # transverse boards: least length as a fraction of the image width [0.0, 1.0]
+    #     board_min_length_frac: 0.04
+    #     # a board end lies on a path edge within this fraction of the image width (pixels / W) [0.0, 0.2]
+    #     board_edge_tol_frac: 0.006
+    #     # board ends needed on each edge of a plane [2, 1000]
+    #     board_min_inliers: 4
+    #     # a farther board plane is accepted when its vanishing point is within this fraction of the width of the vertical through the near one (Eq. 30) [0.0, 1.0]
+    #     board_vp_x_tol_frac: 0.03
+    #     # the run of path boards from the robot ends at the first gap larger than this fraction of the board distance to the vanishing point (plus extent_gap_floor_frac) [0.0, 10.0]
+    #     extent_max_gap_rel: 0.5
+    #     # floor of the allowed gap between boards, fraction of the height [0.0, 1.0]
+    #     extent_gap_floor_frac: 0.03
+    #     # vote weight (pixels) per board end of a farther board plane [0.0, 1000.0]
+    #     board_end_weight_px: 20.0
+    #     # nearest transverse boards used (pairs <= square / 2) [2, 1000]
+    #     max_boards: 120
     #     # least support (pixels of segment length) in the winning window for a non-horizontal slope [0.0, 100000.0]
     #     min_support_px: 60.0
     #   bending:

@@ -184,8 +184,9 @@ def test_parameters_change_at_run_time(advisory):
     assert not refused[0].successful and 'read-only' in refused[0].reason
     refused = set_parameters(advisory.probe, advisory.full_name, {'max_speed': 50.0})
     assert not refused[0].successful
-    assert get_parameters(advisory.probe, advisory.full_name,
-                          ['slope_exit_rad', 'mode', 'max_speed']) == [0.0175, 'advisory', 1.0]
+    kept = get_parameters(advisory.probe, advisory.full_name,
+                          ['slope_exit_rad', 'mode', 'max_speed'])
+    assert kept == [math.radians(1.0), 'advisory', 1.0]
     refused = set_parameters(advisory.probe, advisory.full_name, {'max_speed': 0.3})
     assert not refused[0].successful and 'cruise_speed=0.5 is outside' in refused[0].reason
     ok = set_parameters(advisory.probe, advisory.full_name,

@@ -81,6 +81,14 @@ def test_hysteresis_state_machine():
     assert table3_motion(-0.04, 'accelerate', 0.035, 0.0175) == 'brake'
 
 
+def test_without_hysteresis_it_is_the_single_image_rule_of_core_slope():
+    from bendpath_ros.core.slope import motion_for_slope
+    band = AdvisorConfig().slope_enter_rad
+    for g in np.linspace(-0.1, 0.1, 401):
+        for previous in ('maintain', 'accelerate', 'brake'):
+            assert table3_motion(g, previous, band, band) == motion_for_slope(g), (g, previous)
+
+
 @pytest.mark.parametrize(('slope', 'confidence', 'why'), [
     (math.nan, 1.0, 'slope is nan'),
     (math.inf, 1.0, 'slope is inf'),

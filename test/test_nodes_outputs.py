@@ -131,7 +131,7 @@ def _names(tree: dict, prefix: str = '') -> set[str]:
 
 @pytest.mark.parametrize('node', ['perceive', 'advise'])
 def test_config_files_list_every_parameter_and_are_in_sync(node):
-    """The node's own parameters match exactly; pipeline.* ones are all listed (commented)."""
+    """The node's own parameters match exactly; listed pipeline.* ones all exist."""
     committed = (REPO / 'config' / f'{node}.yaml').read_text()
     rendered = config_files.render(node)
     hint = f'config/{node}.yaml is stale: python -m bendpath_ros.nodes.config_files config/'
@@ -142,6 +142,11 @@ def test_config_files_list_every_parameter_and_are_in_sync(node):
     uncommented = head + '\n'.join(tail_lines) + '\n'
     params = yaml.safe_load(uncommented)['/**']['ros__parameters']
     declared = {s.name for s in config_files.node_specs(node)}
-    assert _names(params) == declared, hint
+    listed = _names(params)
+    own = {n for n in declared if not n.startswith('pipeline.')}
+    assert {n for n in listed if not n.startswith('pipeline.')} == own, hint
+    # pipeline.* (commented documentation, owned by the core engineers, who add fields
+    # often): every listed name must exist; regenerate to list new ones
+    assert listed - declared == set(), hint
     for spec in config_files.node_specs(node):  # pipeline ones belong to their owners
         assert spec.name.startswith('pipeline.') or spec.description in committed, hint

@@ -10,7 +10,9 @@ rate-limited controller and names every number as a field of :class:`AdvisorConf
 - **"G -> 0"** is a dead band with hysteresis: the motion leaves *maintain* only when
   ``|G| > slope_enter_rad`` and returns to it only when ``|G| < slope_exit_rad``
   (``slope_exit_rad <= slope_enter_rad``), so noise around the band edge cannot make the
-  advice chatter.  The sign of G is checked against ``slope_enter_rad`` for a direct
+  advice chatter.  The single-image rule :func:`bendpath_ros.core.slope.motion_for_slope`
+  (``bendpath segment --json``) is the same band without hysteresis; both default to
+  2 degrees.  The sign of G is checked against ``slope_enter_rad`` for a direct
   accelerate <-> brake switch.
 - **"more aggressive with larger |G|"**: the commanded acceleration is
   ``a = sign * min(limit, gain * |G|)`` (m/s^2), ``limit`` being ``max_accel`` for
@@ -74,9 +76,10 @@ class AdvisorConfig:
     gain: float = field(default=5.0, metadata=_meta(
         'acceleration per radian of slope, a = gain*|G| (m/s^2/rad), Table 3 strength',
         0.0, 100.0))
-    slope_enter_rad: float = field(default=0.035, metadata=_meta(
-        'dead band: |G| above this leaves maintain (rad, 0.035 = 2 deg)', 0.0, 0.5))
-    slope_exit_rad: float = field(default=0.0175, metadata=_meta(
+    slope_enter_rad: float = field(default=math.radians(2.0), metadata=_meta(
+        'dead band: |G| above this leaves maintain (rad, default 2 deg as '
+        'core.slope.motion_for_slope)', 0.0, 0.5))
+    slope_exit_rad: float = field(default=math.radians(1.0), metadata=_meta(
         'hysteresis: |G| below this returns to maintain (rad, <= slope_enter_rad)',
         0.0, 0.5))
     min_confidence: float = field(default=0.3, metadata=_meta(

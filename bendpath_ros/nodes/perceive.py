@@ -109,7 +109,8 @@ class _Stats:
     def __init__(self) -> None:
         self.received = self.processed = self.dropped = self.malformed = self.errors = 0
         self.last_receipt = None            # monotonic s
-        self.processing_ms: list[float] = []  # since the last diagnostics message
+        self.processing_ms: list[float] = []  # pipeline only, since the last diagnostics
+        self.frame_ms: list[float] = []       # decode + pipeline + messages + publish
         self.window_start = time.monotonic()
         self.window_received = 0
         self.window_processed = 0
@@ -204,6 +205,7 @@ class PerceiveNode(Node):
 
     def _process(self, kind: str, msg) -> None:
         cfg = self._params.configs
+        start = time.perf_counter()
         try:
             if kind == 'raw':
                 image = image_msg_to_bgr(msg, cfg['node'].max_pixels)
@@ -222,10 +224,12 @@ class PerceiveNode(Node):
         outputs = build_outputs(result, msg.header, cfg['output'], image)
         for topic, out in outputs.items():
             self._pubs[topic].publish(out)
+        frame_ms = (time.perf_counter() - start) * 1e3
         with self._lock:
             self.stats.processed += 1
             self.stats.window_processed += 1
             self.stats.processing_ms.append(result.processing_ms)
+            self.stats.frame_ms.append(frame_ms)
             self.stats.last_confidence = result.confidence
             self.stats.last_slope = result.slope_rad
 
@@ -237,14 +241,15 @@ class PerceiveNode(Node):
             s = self.stats
             elapsed = max(now - s.window_start, 1e-6)
             in_rate, out_rate = s.window_received / elapsed, s.window_processed / elapsed
-            times = sorted(s.processing_ms)
-            s.processing_ms, s.window_start = [], now
+            times, frames = sorted(s.processing_ms), sorted(s.frame_ms)
+            s.processing_ms, s.frame_ms, s.window_start = [], [], now
             s.window_received = s.window_processed = 0
             age = None if s.last_receipt is None else now - s.last_receipt
             values = {
                 'input_rate_hz': f'{in_rate:.2f}', 'processed_rate_hz': f'{out_rate:.2f}',
                 'processing_ms_median': f'{times[len(times) // 2]:.1f}' if times else 'nan',
                 'processing_ms_max': f'{times[-1]:.1f}' if times else 'nan',
+                'frame_ms_median': f'{frames[len(frames) // 2]:.1f}' if frames else 'nan',
                 'frames_received': str(s.received), 'frames_processed': str(s.processed),
                 'frames_dropped': str(s.dropped), 'frames_malformed': str(s.malformed),
                 'frames_failed': str(s.errors),
