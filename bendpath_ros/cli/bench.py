@@ -41,7 +41,9 @@ single-threaded: median and p95 milliseconds, segments and corner pairs per fram
 input size and at 640x480.  Default input: generated Manhattan scenes; --images DIR for
 real ones.  --scaling adds the growth with image size (320x240 to 1920x1080) and with the
 number of segments (100 to 5000).  If bendpath_ros.core.pipeline exists, understand() is
-timed as well (disable with --geometry-only).
+timed as well (disable with --geometry-only).  Wall time is what a camera loop sees;
+CPU time of the thread (time.thread_time) is reported beside it because it is not
+inflated when other processes share the cores.
 """
 
 SCALING_SIZES = ((320, 240), (640, 480), (1024, 576), (1280, 720), (1920, 1080))
@@ -104,26 +106,31 @@ def time_geometry(images: Sequence[np.ndarray], repeat: int,
                   line_cfg: LineConfig | None = None, vp_cfg: VanishingConfig | None = None,
                   ap_cfg: AngleProjectionConfig | None = None) -> dict:
     """Per-stage milliseconds (median, p95) and per-frame counts over ``images``."""
-    ms: dict[str, list[float]] = {'lines': [], 'vanishing': [], 'angle_projections': [],
-                                  'geometry': []}
+    names = ('lines', 'vanishing', 'angle_projections', 'geometry')
+    ms: dict[str, list[float]] = {k: [] for k in names}
+    cpu: dict[str, list[float]] = {k: [] for k in names}
     n_seg, n_pairs, n_manh = [], [], []
+    clock = time.perf_counter
+    tclock = time.thread_time
     for _ in range(max(1, repeat)):
         for img in images:
-            t0 = time.perf_counter()
+            c0, t0 = tclock(), clock()
             seg = detect_segments(img, line_cfg)
-            t1 = time.perf_counter()
+            c1, t1 = tclock(), clock()
             vp = estimate_vanishing_points(seg, img.shape, vp_cfg)
-            t2 = time.perf_counter()
+            c2, t2 = tclock(), clock()
             ap = find_angle_projections(seg, vp, ap_cfg)
-            t3 = time.perf_counter()
-            ms['lines'].append(1e3 * (t1 - t0))
-            ms['vanishing'].append(1e3 * (t2 - t1))
-            ms['angle_projections'].append(1e3 * (t3 - t2))
-            ms['geometry'].append(1e3 * (t3 - t0))
+            c3, t3 = tclock(), clock()
+            for k, (a, b, ca, cb) in zip(names, ((t0, t1, c0, c1), (t1, t2, c1, c2),
+                                                 (t2, t3, c2, c3), (t0, t3, c0, c3)),
+                                         strict=True):
+                ms[k].append(1e3 * (b - a))
+                cpu[k].append(1e3 * (cb - ca))
             n_seg.append(len(seg))
             n_pairs.append(len(ap))
             n_manh.append(int(np.sum(ap.manhattan)))
     return {'stages_ms': {k: _stats(v) for k, v in ms.items()},
+            'stages_cpu_ms': {k: _stats(v) for k, v in cpu.items()},
             'segments_per_frame': float(np.median(n_seg)),
             'corner_pairs_per_frame': float(np.median(n_pairs)),
             'manhattan_pairs_per_frame': float(np.median(n_manh)),
@@ -227,11 +234,14 @@ def time_size_scaling(repeat: int, count: int) -> list[dict]:
 def _fmt_table(title: str, res: dict) -> str:
     lines = [f'### {title}  ({res["frames"]} frames x {res["repeat"]}, '
              f'{res["size"][0]}x{res["size"][1]})', '',
-             '| stage | median ms | p95 ms |', '|---|---:|---:|']
+             '| stage | median ms | p95 ms | median CPU ms | p95 CPU ms |',
+             '|---|---:|---:|---:|---:|']
     for k, v in res['stages_ms'].items():
-        lines.append(f'| {k} | {v["median"]:.2f} | {v["p95"]:.2f} |')
+        c = res['stages_cpu_ms'][k]
+        lines.append(f'| {k} | {v["median"]:.2f} | {v["p95"]:.2f} | {c["median"]:.2f} | '
+                     f'{c["p95"]:.2f} |')
     for k, v in res.get('pipeline', {}).items():
-        lines.append(f'| {k} | {v["median"]:.2f} | {v["p95"]:.2f} |')
+        lines.append(f'| {k} | {v["median"]:.2f} | {v["p95"]:.2f} | | |')
     lines.append('')
     lines.append(f'segments/frame {res["segments_per_frame"]:.0f}, corner pairs/frame '
                  f'{res["corner_pairs_per_frame"]:.0f} (Manhattan '

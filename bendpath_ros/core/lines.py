@@ -49,7 +49,7 @@ class LineConfig:
     max_segments: int = field(default=600, metadata={
         'description': 'hard cap on the number of segments returned (longest kept)',
         'range': (0, 20000)})
-    max_side: int = field(default=320, metadata={
+    max_side: int = field(default=256, metadata={
         'description': 'working resolution of LSD: max(H, W) is brought down to this '
                        '(LSD Gaussian subsampling, INTER_AREA beyond lsd_scale); bounds '
                        'the time of any input size',
@@ -57,7 +57,7 @@ class LineConfig:
     min_length: float = field(default=8.0, metadata={
         'description': 'segments shorter than this (full-resolution pixels) are dropped',
         'range': (0.0, 1000.0)})
-    lsd_scale: float = field(default=0.5, metadata={
+    lsd_scale: float = field(default=0.4, metadata={
         'description': 'smallest Gaussian subsampling factor LSD applies itself (OpenCV '
                        'default 0.8); larger reductions are done by INTER_AREA first',
         'range': (0.1, 1.0)})
@@ -204,8 +204,8 @@ def detect_segments(image: np.ndarray, config: LineConfig | None = None) -> np.n
     by length: the paper tunes it between 0 (no line) and 1 (all lines) and long segments
     are the reliable ones.  LSD maps its own subsampling back itself; coordinates found on
     an INTER_AREA-resized image are mapped back with the pixel-centre convention
-    ``x_full = (x + 0.5) * W / w - 0.5``.  The defaults (working side 320, LSD
-    subsampling 0.5, gradient quantisation 4) were chosen on yud-dev for accuracy per
+    ``x_full = (x + 0.5) * W / w - 0.5``.  The defaults (working side 256, LSD
+    subsampling down to 0.4, gradient quantisation 4) were chosen on yud-dev for accuracy per
     millisecond: LSD's Gaussian subsampling of the full image gives more accurate
     segments than resizing first at the same working resolution.
 

@@ -35,6 +35,7 @@ image centre, VP2 horizontal and VP3 vertical at infinity) with confidence 0.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -362,7 +363,7 @@ def estimate_vanishing_points(segments: np.ndarray, image_shape,
 
     # 1. hypotheses from pairs of segments (Eq. 13, homogeneous intersections)
     top = min(n, cfg.hyp_top_segments)
-    ia, ib = np.triu_indices(top, 1)
+    ia, ib = _pairs(top)
     if cfg.hyp_random_pairs > 0 and n > top:
         rng = np.random.default_rng(cfg.seed)
         cdf = np.cumsum(ln)
@@ -410,11 +411,10 @@ def estimate_vanishing_points(segments: np.ndarray, image_shape,
     if len(focal):
         k3 = _consensus_kernel(v3s, lines_s, mq_s, ln_s, st2)
         tscore = np.maximum(np.maximum(ck[pa], ck[pb]), k3).sum(axis=1)
-        # camera directions (x, y, f w) of the three points under each focal
-        dirs = _unit(np.stack([np.stack([cv[pa][:, 0], cv[pa][:, 1], focal * cv[pa][:, 2]], 1),
-                               np.stack([cv[pb][:, 0], cv[pb][:, 1], focal * cv[pb][:, 2]], 1),
-                               np.stack([v3s[:, 0], v3s[:, 1], focal * v3s[:, 2]], 1)], 1))
-        vertical_ok = np.max(np.abs(dirs[:, :, 1]), axis=1) >= tilt_cos
+        # |y| component of the camera directions (x, y, f w) under each focal
+        vertical_ok = ((_vertical_cos(cv[pa], focal) >= tilt_cos)
+                       | (_vertical_cos(cv[pb], focal) >= tilt_cos)
+                       | (_vertical_cos(v3s, focal) >= tilt_cos))
         tscore = np.where(vertical_ok, tscore, -1.0)
         j = int(np.argmax(tscore))
         if tscore[j] > 0:
@@ -469,22 +469,16 @@ def estimate_vanishing_points(segments: np.ndarray, image_shape,
     extra = _extra_points(cv, _sin2(cv, lines, mq), inlier, lines, mid, ln, mq, si2, cfg)
     all_norm = np.concatenate([trip, extra], axis=0)
 
-    # segment assignment for every input segment (Manhattan first, then extras)
+    # segment assignment for every input segment (Manhattan first, then extras); the
+    # residuals of the estimation set are reused, only segments beyond the cap are new
     seg_vp = np.full(n_all, -1, dtype=np.int64)
+    r_est = np.concatenate([r3[perm], _sin2(extra, lines, mq)]) if len(extra) else r3[perm]
+    seg_vp[order] = _labels(r_est, si2)
     ok = np.flatnonzero(finite & (len_all > 1e-6))
-    if ok.size:
-        m2, u2, _, _ = prep(seg_all[ok])
-        r_all = angular_residuals(all_norm, m2, u2)
-        rm = r_all[:3]
-        am = np.argmin(rm, axis=0)
-        hit = rm[am, np.arange(ok.size)] < sin_in
-        lab = np.where(hit, am, -1)
-        if len(extra):
-            re = r_all[3:]
-            ae = np.argmin(re, axis=0)
-            hit_e = (~hit) & (re[ae, np.arange(ok.size)] < sin_in)
-            lab = np.where(hit_e, 3 + ae, lab)
-        seg_vp[ok] = lab
+    rest_idx = np.setdiff1d(ok, order, assume_unique=True) if ok.size > n else ok[:0]
+    if rest_idx.size:
+        m2, u2, _, l2 = prep(seg_all[rest_idx])
+        seg_vp[rest_idx] = _labels(_sin2(all_norm, l2, _mid_quadric(m2)), si2)
 
     vps_px = _to_pixels(all_norm, t)
     return VanishingPoints(mvp=vps_px[0], vp2=vps_px[1], vp3=vps_px[2], vps=vps_px,
@@ -492,10 +486,43 @@ def estimate_vanishing_points(segments: np.ndarray, image_shape,
                            focal_px=None if f_est is None else float(f_est * s))
 
 
+def _labels(res2: np.ndarray, si2: float) -> np.ndarray:
+    """Label each segment from squared residuals ``(K, N)``.
+
+    The best of the three Manhattan points if it is an inlier, else the best extra point
+    if that is, else -1.
+    """
+    rm = res2[:3]
+    am = np.argmin(rm, axis=0)
+    cols = np.arange(res2.shape[1])
+    hit = rm[am, cols] < si2
+    lab = np.where(hit, am, -1)
+    if res2.shape[0] > 3:
+        re = res2[3:]
+        ae = np.argmin(re, axis=0)
+        lab = np.where(~hit & (re[ae, cols] < si2), 3 + ae, lab)
+    return lab
+
+
+def _vertical_cos(v: np.ndarray, focal) -> np.ndarray:
+    """``|cos|`` of the angle between the direction ``(x, y, f w)`` and the image y axis."""
+    fw = focal * v[:, 2]
+    return np.abs(v[:, 1]) / np.sqrt(v[:, 0] ** 2 + v[:, 1] ** 2 + fw * fw + 1e-300)
+
+
+@functools.lru_cache(maxsize=64)
+def _pairs(k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Return the cached ``np.triu_indices(k, 1)`` (read-only)."""
+    a, b = np.triu_indices(k, 1)
+    a.flags.writeable = False
+    b.flags.writeable = False
+    return a, b
+
+
 def _triplet_candidates(cv: np.ndarray, cfg: VanishingConfig):
     """All (pair, focal) combinations of candidate points and their completed third point."""
     k = cv.shape[0]
-    pa, pb = np.triu_indices(k, 1)
+    pa, pb = _pairs(k)
     va, vb = cv[pa], cv[pb]
     f_pair = _focal_from_pair(va, vb)
     ok = np.isfinite(f_pair) & (f_pair >= cfg.focal_min) & (f_pair <= cfg.focal_max)
