@@ -3,7 +3,9 @@
 Subscribes ``image`` (sensor_msgs/Image) and, when enabled, ``image/compressed``
 (sensor_msgs/CompressedImage); publishes, each with the input header copied,
 ``bendpath/mask``, ``bendpath/surfaces``, ``bendpath/slope`` and ``bendpath/overlay``
-(see :mod:`bendpath_ros.nodes.outputs`), and ``/diagnostics``.
+(see :mod:`bendpath_ros.nodes.outputs`; the overlay only when ``publish_overlay`` is set
+and someone subscribes it, since drawing it costs more than the other messages), and
+``/diagnostics``.
 
 Newest frame only (rclpy#763, ros2/ros2#509): the subscription callback only stores the
 message in a one-slot mailbox; a worker thread processes whatever is in the slot.  A
@@ -221,7 +223,10 @@ class PerceiveNode(Node):
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         with self._session_lock:
             result = self._session.process(image, stamp)
-        outputs = build_outputs(result, msg.header, cfg['output'], image)
+        # The overlay costs most of the message building: draw it only for a subscriber
+        # (what image_transport does); the other outputs are always published.
+        wanted = self._pubs[TOPIC_OVERLAY].get_subscription_count() > 0
+        outputs = build_outputs(result, msg.header, cfg['output'], image if wanted else None)
         for topic, out in outputs.items():
             self._pubs[topic].publish(out)
         frame_ms = (time.perf_counter() - start) * 1e3
