@@ -28,7 +28,7 @@ class ColourConfig:
                        'the bottom rows, where vehicle hoods are'})
     threshold: float = field(default=4.0, metadata={
         'description': 'squared Mahalanobis distance of a road pixel', 'range': (0.1, 100.0)})
-    seed_search: int = field(default=7, metadata={
+    seed_search: int = field(default=1, metadata={
         'description': 'candidate seed boxes across the seed rows (1 = the fixed box)',
         'range': (1, 64)})
     seed_span: tuple[float, float] = field(default=(0.2, 0.8), metadata={
@@ -54,6 +54,10 @@ class ColourConfig:
                        'the seed median (>= 1 disables)', 'range': (0.0, 1.0)})
     fill_holes: bool = field(default=False, metadata={
         'description': 'fill holes of the colour road not connected to the image border'})
+    open_px: int = field(default=7, metadata={
+        'description': 'opening kernel before the connected components (px at work '
+                       'size): cuts thin bridges from the road into the verge',
+        'range': (1, 63)})
     close_px: int = field(default=7, metadata={
         'description': 'closing kernel of the colour road (px at work size)',
         'range': (1, 63)})
@@ -204,7 +208,9 @@ def colour_road(image: np.ndarray, seed: np.ndarray, allowed: np.ndarray | None 
         m &= (exg < np.median(exg[seed]) + cfg.max_green_excess).astype(np.uint8)
     if allowed is not None:
         m &= allowed.astype(np.uint8)
-    m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    o = int(cfg.open_px)
+    if o > 1:
+        m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((o, o), np.uint8))
     n, lab = cv2.connectedComponents(m)
     counts = np.bincount(lab[seed], minlength=n)
     counts[0] = 0
