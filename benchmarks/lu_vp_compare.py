@@ -63,14 +63,15 @@ for line in sys.stdin:
     out = {}
     for name, f, pp in job['configs']:
         vpd = VPDetection(length_thresh=30, principal_point=pp, focal_length=f, seed=0)
-        t0 = time.perf_counter()
+        c0, t0 = time.thread_time(), time.perf_counter()
         vpd.find_vps(img)
         ms = 1000.0 * (time.perf_counter() - t0)
+        cpu = 1000.0 * (time.thread_time() - c0)
         d = np.asarray(vpd.vps, float)            # unit 3D directions, their camera frame
         c = vpd.principal_point
         hom = np.stack([f * d[:, 0] + c[0] * d[:, 2], f * d[:, 1] + c[1] * d[:, 2],
                         d[:, 2]], 1)
-        out[name] = {'vps': hom.tolist(), 'ms': ms}
+        out[name] = {'vps': hom.tolist(), 'ms': ms, 'cpu': cpu}
     sys.stdout.write(json.dumps(out) + '\n')
     sys.stdout.flush()
 """
@@ -109,6 +110,7 @@ def main(argv=None) -> int:
     errs = {m: [] for m in methods}
     verts = {m: [] for m in methods}
     times = {m: [] for m in methods}
+    cpus = {m: [] for m in methods}
     try:
         for fr in frames:
             img = cv2.imread(str(fr.image_path), cv2.IMREAD_COLOR)
@@ -117,41 +119,47 @@ def main(argv=None) -> int:
                        ['lu f=1.2*max(W,H)', 1.2 * max(w, h), None],
                        ['lu true f', fr.focal, None],
                        ['lu true f + pp', fr.focal, list(fr.principal_point)]]
-            t0 = time.perf_counter()
+            c0, t0 = time.thread_time(), time.perf_counter()
             seg = detect_segments(img)
             vp = estimate_vanishing_points(seg, img.shape)
             ours_ms = 1000.0 * (time.perf_counter() - t0)
+            ours_cpu = 1000.0 * (time.thread_time() - c0)
             # then Lu, strictly after ours (never concurrently, 2 cores are shared)
             proc.stdin.write(json.dumps({'path': str(fr.image_path), 'configs': configs})
                              + '\n')
             proc.stdin.flush()
             lu = json.loads(proc.stdout.readline())
-            preds = {'ours (uncalibrated)': (vp.vps[:3], ours_ms)}
-            preds.update({k: (np.asarray(v['vps']), v['ms']) for k, v in lu.items()})
-            for m, (p, ms) in preds.items():
+            preds = {'ours (uncalibrated)': (vp.vps[:3], ours_ms, ours_cpu)}
+            preds.update({k: (np.asarray(v['vps']), v['ms'], v['cpu']) for k, v in lu.items()})
+            for m, (p, ms, cpu) in preds.items():
                 e = vp_errors_deg(p, fr)
                 errs[m].append(e)
                 verts[m].append(e[fr.vertical])
                 times[m].append(ms)
+                cpus[m].append(cpu)
     finally:
         proc.stdin.close()
         proc.wait(timeout=30)
     print(f'yud-dev: {len(frames)} images, {args.data}; OpenCV {cv2.__version__} (ours), '
           f'1 thread; lu-vp-detect in {VENV}; interleaved per image\n')
     print('| method | AA@3 | AA@5 | AA@10 | median deg | VP3 AA@3 | VP3 AA@5 | VP3 AA@10 | '
-          'VP3 median | ms/image |')
-    print('|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|')
+          'VP3 median | ms/image | CPU ms/image |')
+    print('|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|')
     report = {}
     for m in methods:
         s = score_errors(np.concatenate(errs[m]), np.array(verts[m]),
                          float(np.median(times[m])))
         report[m] = s.as_dict()
+        report[m]['cpu_ms_per_image'] = float(np.median(cpus[m]))
         print(f'| {m} | {s.aa3:.3f} | {s.aa5:.3f} | {s.aa10:.3f} | {s.median:.2f} | '
               f'{s.vp3_aa3:.3f} | {s.vp3_aa5:.3f} | {s.vp3_aa10:.3f} | {s.vp3_median:.2f} | '
-              f'{s.ms_per_image:.1f} |')
+              f'{s.ms_per_image:.1f} | {report[m]["cpu_ms_per_image"]:.1f} |')
     lu_ms = report['lu true f']['ms_per_image']
     ours_ms = report['ours (uncalibrated)']['ms_per_image']
-    print(f'\nspeed-up vs lu (true f): {lu_ms / ours_ms:.1f}x')
+    lu_cpu = report['lu true f']['cpu_ms_per_image']
+    ours_cpu = report['ours (uncalibrated)']['cpu_ms_per_image']
+    print(f'\nspeed-up vs lu (true f): {lu_ms / ours_ms:.1f}x wall, '
+          f'{lu_cpu / ours_cpu:.1f}x CPU; load average {os.getloadavg()[0]:.1f}')
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=1) + '\n')
     return 0
