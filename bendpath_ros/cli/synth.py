@@ -75,16 +75,17 @@ def run(args: argparse.Namespace) -> int:
     render_ms = []
     for i, spec in enumerate(specs):
         fid = f'f{i:06d}'
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         scene = render_scene(spec)
-        render_ms.append((time.perf_counter() - t0) * 1e3)
+        render_ms.append(((time.perf_counter() - t0) * 1e3, (time.process_time() - c0) * 1e3))
         write_synthetic_frame(out, fid, scene)
         ids.append(fid)
     write_synthetic_manifest(out, ids, seed=args.seed,
                              mode='sequence' if args.sequence else 'random',
                              width=args.width, height=args.height)
-    ms = np.array(render_ms)
+    wall, cpu = np.array(render_ms).T
     print(f'wrote {len(ids)} frames to {out}; render time per {args.width}x{args.height} '
-          f'frame: median {np.median(ms):.1f} ms, p95 {np.percentile(ms, 95):.1f} ms '
-          '(first frames include the per-seed texture set-up)')
+          f'frame: wall median {np.median(wall):.1f} ms, p95 {np.percentile(wall, 95):.1f} ms;'
+          f' CPU median {np.median(cpu):.1f} ms (the first frames of a seed bank include the '
+          'texture set-up)')
     return 0

@@ -430,21 +430,22 @@ _NOISE_SLACK = 1 << 15
 
 
 @functools.lru_cache(maxsize=4)
-def _noise_bank(seed: int, size: int) -> np.ndarray:
-    """Draw (once, cached) standard normal samples ``(size + _NOISE_SLACK,)`` float32 of a seed."""
-    rng = np.random.default_rng([seed, size, 991])
+def _noise_bank(size: int) -> np.ndarray:
+    """Draw (once, cached) standard normal samples ``(size + _NOISE_SLACK,)`` float32."""
+    rng = np.random.default_rng([size, 991])
     return rng.standard_normal(size + _NOISE_SLACK, np.float32)
 
 
 def _noise_field(seed: int, frame_index: int, height: int, width: int) -> np.ndarray:
     """Sensor noise ``(H, W, 3)`` of one frame: a frame-dependent contiguous window.
 
-    Cutting a shifted window out of one cached bank keeps every frame deterministic and
-    avoids drawing ~10^6 normals per frame (about 10 ms).
+    Cutting a window at a (seed, frame)-dependent offset out of one cached bank per image
+    size keeps every frame deterministic and avoids drawing ~10^6 normals per frame (about
+    10 ms).
     """
     size = height * width * 3
     offset = int(np.random.default_rng([seed, frame_index, 17]).integers(0, _NOISE_SLACK))
-    return _noise_bank(seed, size)[offset:offset + size].reshape(height, width, 3)
+    return _noise_bank(size)[offset:offset + size].reshape(height, width, 3)
 
 
 def _atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
