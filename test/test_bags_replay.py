@@ -36,7 +36,8 @@ def replay(tmp_path_factory):
     make_bag(frames_from_synthetic(FRAMES, 640, 480, seed=5, workers=2), bag,
              rate_hz=RATE_HZ)
     run = run_live(bag, root / 'run', DOMAIN_ID, advise_params={'twist_stamped': True},
-                   perceive_params={'publish_overlay': True}, record_overlay=True)
+                   perceive_params={'publish_overlay': True, 'qos_reliability': 'reliable'},
+                   record_overlay=True)
     records = report.frame_records(bag, read_truth(bag))
     cfg = AdvisorConfig()
     report.mark_clear(records, clear_rad=2 * cfg.slope_enter_rad, settle_s=0.5)
@@ -49,6 +50,11 @@ def test_nodes_ran_and_shut_down_cleanly(replay):
     assert run.published == FRAMES and run.play_error == ''
     assert run.returncodes == {'perceive': 0, 'advise': 0}
     processed = [r for r in records if r.processed]
+    counters = run.perceive_counters
+    # reliable input QoS: nothing lost in transport; stale frames are counted, not queued
+    assert counters['frames_received'] == FRAMES and run.lost_in_transport == 0
+    assert counters['frames_processed'] == len(processed)
+    assert counters['frames_processed'] + counters['frames_dropped'] == FRAMES
     assert len(processed) >= FRAMES // 2  # at 6 Hz the node keeps up on 2 shared cores
     assert all(math.isfinite(r.latency_ms) and r.latency_ms > 0 for r in processed)
 

@@ -69,7 +69,7 @@ def run(args) -> int:
         probe = bench.trial(bag, out / f'logs_{label}_probe', args.domain_id, (width, height),
                             args.probe_hz, args.trial_seconds, perceive_cpus, own_cpus)
         say(f'{label}: {args.probe_hz:g} Hz in: processed {probe.processed_hz:.1f} Hz, '
-            f'dropped {probe.dropped}/{probe.published}, latency median '
+            f'dropped {probe.dropped}/{probe.published}{_breakdown(probe)}, latency median '
             f'{_ms(probe.latency(50))} ms, p95 {_ms(probe.latency(95))} ms')
         kept_hz = max(0.5, round(0.9 * probe.processed_hz, 1))
         steady_trials = []
@@ -79,7 +79,7 @@ def run(args) -> int:
                                  perceive_cpus, own_cpus)
             steady_trials.append(steady)
             say(f'{label}: {kept_hz:g} Hz in: processed {steady.processed_hz:.1f} Hz, '
-                f'dropped {steady.dropped}/{steady.published}, latency median '
+                f'dropped {steady.dropped}/{steady.published}{_breakdown(steady)}, latency median '
                 f'{_ms(steady.latency(50))} ms, p95 {_ms(steady.latency(95))} ms, lag '
                 f'growth {_ms(steady.lag_growth_ms)} ms over the trial')
             if steady.drop_fraction <= 0.01:
@@ -116,7 +116,8 @@ def run(args) -> int:
                 f'{first[0]:.0f} s -> {last[1][name][0] / 1024:.1f} MiB at {last[0]:.0f} s '
                 f'(peak VmHWM {last[1][name][1] / 1024:.1f} MiB)')
         say(f'memory: processed {long.processed_hz:.1f} Hz, dropped '
-            f'{long.dropped}/{long.published}, latency median {_ms(long.latency(50))} ms, '
+            f'{long.dropped}/{long.published}{_breakdown(long)}, latency median '
+            f'{_ms(long.latency(50))} ms, '
             f'p95 {_ms(long.latency(95))} ms, lag growth {_ms(long.lag_growth_ms)} ms, '
             f'trend {long.lag_trend_ms_per_min:+.2f} ms/min')
         results['memory'] = {'minutes': args.memory_minutes, **_trial_json(long),
@@ -134,4 +135,14 @@ def _trial_json(trial) -> dict:
             'latency_ms_median': trial.latency(50), 'latency_ms_p95': trial.latency(95),
             'lag_trend_ms_per_min': trial.lag_trend_ms_per_min,
             'lag_growth_ms': trial.lag_growth_ms,
-            'rss_end_kib': {k: list(v) if v else None for k, v in trial.rss_end.items()}}
+            'rss_end_kib': {k: list(v) if v else None for k, v in trial.rss_end.items()},
+            'perceive_counters': trial.counters}
+
+
+def _breakdown(trial) -> str:
+    c = trial.counters
+    if 'frames_received' not in c:
+        return ''
+    return (f' (perceive: received {c["frames_received"]}, stale-dropped '
+            f'{c.get("frames_dropped")}; lost in transport '
+            f'{trial.published - c["frames_received"]})')

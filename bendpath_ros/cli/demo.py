@@ -4,6 +4,10 @@
    as sensor_msgs/Image at 10 Hz, with its truth;
 2. start ``perceive`` and ``advise`` as separate processes (``ros2 run`` launchers when
    installed), discovery on this machine only, a ROS_DOMAIN_ID of the demo's own;
+   ``perceive`` subscribes with reliable QoS (its ``qos_reliability`` parameter): a
+   replayed bag should not lose frames in transport (with the best-effort camera default
+   Fast DDS lost about one 640x480 frame in five on 2 loaded cores); the node still works
+   on the newest frame only and counts the stale ones it drops;
 3. replay the bag into them over DDS once they have matched, record what they publish
    (``OUT/recorded``, MCAP);
 4. run ``bag process`` on the same bag (``OUT/processed``) and compare it with the live
@@ -80,7 +84,8 @@ def run(args) -> int:
     _say('[2/4] perceive + advise as separate processes, bag replayed over DDS')
     try:
         live = run_live(made.bag, out / 'logs', domain,
-                        perceive_params={'publish_overlay': True},
+                        perceive_params={'publish_overlay': True,
+                                         'qos_reliability': 'reliable'},
                         advise_params={'twist_stamped': True},
                         record_overlay=True, progress=lambda s: _say(f'      {s}'))
     except LiveRunError as err:
@@ -128,6 +133,12 @@ def run(args) -> int:
 
     print()
     print(report.format_summary(summary, f'live nodes over DDS (ROS_DOMAIN_ID={domain})'))
+    counters = live.perceive_counters
+    if counters:
+        print(f'  perceive counted: received {counters.get("frames_received")}, processed '
+              f'{counters.get("frames_processed")}, dropped as stale '
+              f'{counters.get("frames_dropped")}, malformed {counters.get("frames_malformed")}'
+              f'; lost in transport {live.lost_in_transport}')
     rss = ', '.join(f'{n} {v[0] / 1024:.0f} MiB' for n, v in live.rss_kib.items() if v)
     print(f'  resident memory at the end: {rss}')
     print(f'  bag process vs live on the {len(both)} frames both processed: same motion '

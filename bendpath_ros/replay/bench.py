@@ -52,6 +52,7 @@ class TrialResult:
     lag_trend_ms_per_min: float = math.nan
     rss_samples: list = field(default_factory=list)
     rss_end: dict = field(default_factory=dict)
+    counters: dict = field(default_factory=dict)
 
     @property
     def lag_growth_ms(self) -> float:
@@ -157,7 +158,7 @@ def analyse(run, size, input_hz: float, duration_s: float) -> TrialResult:
     order = np.argsort(when)
     latency = [latency[i] for i in order]
     return TrialResult(size, input_hz, duration_s, run.published, len(slopes), latency,
-                       trend, run.rss_samples, dict(run.rss_kib))
+                       trend, run.rss_samples, dict(run.rss_kib), dict(run.perceive_counters))
 
 
 def trial(bag_path: Path, work_dir: Path, domain_id: int, size, input_hz: float,

@@ -30,6 +30,7 @@ from bendpath_ros.replay.recorder import Received
 OUTPUT_TOPICS = ('bendpath/mask', 'bendpath/surfaces', 'bendpath/slope', 'cmd_vel_advice',
                  'bendpath/motion')
 OVERLAY_TOPIC = 'bendpath/overlay'
+DIAGNOSTICS_TOPIC = '/diagnostics'
 
 
 class LiveRunError(RuntimeError):
@@ -62,6 +63,10 @@ class LiveRun:
         Recorded topic -> ROS type.
     rss_samples : list of (float, dict)
         Loop mode: (seconds since the start of the input, node name -> (VmRSS, VmHWM)).
+    perceive_counters : dict of str to int
+        The last ``perceive`` diagnostics counters (``frames_received``,
+        ``frames_processed``, ``frames_dropped`` (stale), ``frames_malformed``,
+        ``frames_failed``), read after the input ended.
     """
 
     published: int = 0
@@ -74,6 +79,13 @@ class LiveRun:
     logs: dict[str, Path] = field(default_factory=dict)
     types: dict[str, str] = field(default_factory=dict)
     rss_samples: list[tuple[float, dict]] = field(default_factory=list)
+    perceive_counters: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def lost_in_transport(self) -> int | None:
+        """Published images ``perceive`` never received (None: no diagnostics seen)."""
+        received = self.perceive_counters.get('frames_received')
+        return None if received is None else self.published - received
 
 
 def restamp(rawdata: bytes, stamp_ns: int) -> bytes:
@@ -207,7 +219,8 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
                                    f'{proc.log_tail()}')
 
     try:
-        topics = tuple(record_topics) + ((OVERLAY_TOPIC,) if record_overlay else ())
+        topics = tuple(record_topics) + ((OVERLAY_TOPIC,) if record_overlay else ()) \
+            + (DIAGNOSTICS_TOPIC,)
         recorder = TopicRecorder(node, topics)
         player = BagPlayer(node, bag)
         say(f'waiting for perceive and advise (ROS_DOMAIN_ID={domain_id}) ...')
@@ -255,8 +268,14 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
             return time.time_ns() - last > settle_s * 1e9
         start_ns = time.time_ns()
         wait_for(quiet, timeout=30.0, period=0.05)
+        last_slope = max([m.recv_ns for m in recorder.snapshot() if m.topic == slope_topic],
+                         default=start_ns)
+        # counters as of after the last frame: perceive's next diagnostics (1 Hz default)
+        wait_for(lambda: _diagnostics_after(recorder.snapshot(), last_slope), timeout=5.0,
+                 period=0.1)
         run.received = recorder.snapshot()
         run.types = dict(recorder.types)
+        run.perceive_counters = perceive_counters(run.received)
     finally:
         for name, proc in nodes.items():
             run.returncodes[name] = proc.stop()
@@ -265,6 +284,25 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
         rclpy.try_shutdown(context=context)
         spinner.join(timeout=5.0)
     return run
+
+
+def _diagnostics_after(received: list[Received], t_ns: int) -> bool:
+    return any(m.topic == DIAGNOSTICS_TOPIC and m.recv_ns > t_ns for m in received)
+
+
+def perceive_counters(received: list[Received]) -> dict[str, int]:
+    """Return the frame counters of the last ``perceive`` status on ``/diagnostics``."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+    for message in reversed(received):
+        if message.topic != DIAGNOSTICS_TOPIC:
+            continue
+        for status in deserialize_message(message.rawdata, DiagnosticArray).status:
+            values = {kv.key: kv.value for kv in status.values}
+            if 'frames_received' in values:
+                return {k: int(v) for k, v in values.items()
+                        if k.startswith('frames_') and v.lstrip('-').isdigit()}
+    return {}
 
 
 def write_recording(run: LiveRun, path: str | Path) -> Path:
