@@ -46,9 +46,12 @@ from bendpath_ros.core.reconstruction import (
 from bendpath_ros.core.slope import (
     SlopeCandidates,
     SlopeConfig,
+    board_edge_planes,
+    consensus,
     dominant_slope,
     focal_length,
-    free_pair_candidates,
+    refine_mvp,
+    sloped_vp_candidates,
     surface_slopes,
 )
 from bendpath_ros.core.types import Label, SceneUnderstanding, Surface
@@ -212,6 +215,21 @@ def _box_nms(polys: list[np.ndarray], order: np.ndarray, iou: float) -> list[int
     return kept
 
 
+def _transverse_ends(seg: np.ndarray, seg_vp: np.ndarray, van) -> np.ndarray:
+    """Return end points ``(K, 2)`` of VP2 segments crossing the MVP-VP3 line below the MVP."""
+    t = seg[seg_vp == 1]
+    if t.shape[0] == 0 or abs(van.mvp[2]) < 1e-12:
+        return np.zeros((0, 2))
+    vline = np.cross(van.mvp, van.vp3)
+    if np.linalg.norm(vline[:2]) < 1e-12:
+        return np.zeros((0, 2))
+    a = t[:, 0:2] @ vline[:2] + vline[2]
+    b = t[:, 2:4] @ vline[:2] + vline[2]
+    mvp_y = van.mvp[1] / van.mvp[2]
+    ok = (a * b < 0) & (0.5 * (t[:, 1] + t[:, 3]) > mvp_y)
+    return np.concatenate([t[ok, 0:2], t[ok, 2:4]])
+
+
 def _empty_result(method: str, shape: tuple[int, int], timer: _Timer, reason: str
                   ) -> SceneUnderstanding:
     return SceneUnderstanding(method=method, image_shape=shape,
@@ -284,24 +302,46 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
     if len(ap):
         support_ap = g.seg_len(seg)[ap.first] + g.seg_len(seg)[ap.second]
     manh = manhattan_surfaces(ap.corner, ap.first_vp, ap.second_vp, ap.manhattan, van.mvp,
-                              van.vp2, van.vp3, shape, support_ap, cfg.manhattan)
+                              van.vp2, van.vp3, shape, support_ap, cfg.manhattan,
+                              floor_points=_transverse_ends(seg, seg_vp, van))
     manh = [replace(s, quad_3d=manhattan_quad(s.kind, s.polygon, van.mvp, shape, depth_d),
                     slope_rad=0.0 if s.kind == 'floor' else None) for s in manh]
     timer.lap('manhattan')
 
-    # Dominant slope: Eq. 32 Psi of the bending surfaces plus free segment pairs.
-    free = seg_vp < 0
-    fp_psi, fp_w = free_pair_candidates(seg, free, van.mvp, van.vp3, shape, van.focal_px,
-                                        cfg.slope)
-    fp_slope = surface_slopes(fp_psi, van.mvp, van.vp2, shape, van.focal_px, cfg.slope)
+    # Dominant slope: consensus vanishing points of sloped planes (free segment pairs and
+    # the Eq. 32 Psi of the bending surfaces) against the refined MVP of the near plane.
+    planes = board_edge_planes(seg, shape, cfg.slope)
+    if planes:
+        mvp_ref, mvp_support = planes[0].vp, float(min(planes[0].n_left, planes[0].n_right))
+    else:
+        mvp_ref, mvp_support = refine_mvp(seg, van.mvp, van.vp3, cfg.slope)
+    free = (seg_vp != 1) & (seg_vp != 2)
+    psi, sl, score = sloped_vp_candidates(seg, free, mvp_ref, van.vp2, van.vp3, shape,
+                                          van.focal_px, cfg.slope)
     s_psi = np.array([pairs.psi[int(cand[k])] for k in kept]).reshape(-1, 3)
-    s_slope = np.array([s.slope_rad for s in bending], dtype=np.float64)
-    s_w = np.array([s.support * cfg.slope.surface_weight for s in bending])
-    cands = SlopeCandidates(psi=np.concatenate([s_psi, fp_psi]),
-                            slope=np.concatenate([s_slope, fp_slope]),
-                            weight=np.concatenate([s_w, fp_w]),
-                            source=np.concatenate([np.zeros(len(s_w), np.int64),
-                                                   np.ones(len(fp_w), np.int64)]))
+    if s_psi.shape[0]:
+        s_sl = surface_slopes(s_psi, mvp_ref, van.vp2, shape, van.focal_px, cfg.slope)
+        seg_free = seg[free]
+        vline = np.cross(mvp_ref, van.vp3)
+        side = np.sign(g.seg_mid(seg_free) @ vline[:2] + vline[2])
+        left, right = consensus(s_psi, seg_free, side, cfg.slope.consensus_tol_rad,
+                                rival_h=mvp_ref, rival_margin_rad=cfg.slope.rival_margin_rad)
+        s_score = np.minimum(left, right) * cfg.slope.surface_weight
+        s_score[np.abs(s_sl) <= cfg.slope.dead_band_rad] = 0.0
+        bending = [replace(b, slope_rad=float(x)) for b, x in zip(bending, s_sl, strict=True)]
+    else:
+        s_sl = s_score = np.zeros(0)
+    b_psi = np.array([p.vp for p in planes[1:]]).reshape(-1, 3)
+    b_sl = surface_slopes(b_psi, mvp_ref, van.vp2, shape, van.focal_px, cfg.slope)
+    b_score = np.array([min(p.n_left, p.n_right) * cfg.slope.board_end_weight_px
+                        for p in planes[1:]]).reshape(-1)
+    b_score[np.abs(b_sl) <= cfg.slope.dead_band_rad] = 0.0
+    cands = SlopeCandidates(psi=np.concatenate([s_psi, b_psi, psi]),
+                            slope=np.concatenate([s_sl, b_sl, sl]),
+                            weight=np.concatenate([s_score, b_score, score]),
+                            source=np.concatenate([np.zeros(len(s_sl), np.int64),
+                                                   np.full(len(b_sl), 2, np.int64),
+                                                   np.ones(len(sl), np.int64)]))
     dom = dominant_slope(cands, van.confidence, cfg.slope)
     timer.lap('slope')
 
@@ -322,6 +362,9 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
         'combinations': combos,
         'slope_candidates': cands,
         'slope_support': dom.support,
+        'mvp_refined': mvp_ref,
+        'mvp_refined_support': mvp_support,
+        'board_planes': planes,
         'focal_px_used': f,
         'depth_d': depth_d,
     }

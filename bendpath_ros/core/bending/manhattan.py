@@ -89,7 +89,8 @@ def manhattan_surfaces(corner: np.ndarray, first_vp: np.ndarray, second_vp: np.n
                        manhattan: np.ndarray, mvp: np.ndarray, vp2: np.ndarray,
                        vp3: np.ndarray, image_shape: tuple[int, int],
                        support: np.ndarray | None = None,
-                       config: ManhattanConfig | None = None) -> list[Surface]:
+                       config: ManhattanConfig | None = None,
+                       floor_points: np.ndarray | None = None) -> list[Surface]:
     """Floor, left, right and overhead surfaces from the Manhattan angle projections.
 
     Parameters
@@ -101,6 +102,12 @@ def manhattan_surfaces(corner: np.ndarray, first_vp: np.ndarray, second_vp: np.n
     image_shape : (H, W)
     support : (M,) summed line length of each projection (pixels), optional.
     config : ManhattanConfig, optional
+    floor_points : (K, 2) array, optional
+        Extra floor evidence: end points of VP2 segments that cross the vertical
+        vanishing line below the horizon (transverse boards spanning the path; their ends
+        lie on its edges).  The plank ends meet the path edges in T-junctions, which are
+        no angle projections, so without them a plank path often has too few floor
+        corners.  They join the floor corners in the angular extent.
 
     Returns
     -------
@@ -111,9 +118,20 @@ def manhattan_surfaces(corner: np.ndarray, first_vp: np.ndarray, second_vp: np.n
     cfg = config or ManhattanConfig()
     corner = np.asarray(corner, dtype=np.float64).reshape(-1, 2)
     man = np.asarray(manhattan, bool).reshape(-1)
+    first_vp = np.asarray(first_vp).reshape(-1)
+    second_vp = np.asarray(second_vp).reshape(-1)
+    sup = np.ones(corner.shape[0]) if support is None else np.asarray(support, float)
+    extra = np.zeros((0, 2)) if floor_points is None else \
+        np.asarray(floor_points, dtype=np.float64).reshape(-1, 2)
+    if extra.shape[0]:
+        # Extra floor evidence enters as MVP-VP2 "corners" of unit support.
+        corner = np.concatenate([corner, extra])
+        man = np.concatenate([man, np.ones(extra.shape[0], bool)])
+        first_vp = np.concatenate([first_vp, np.zeros(extra.shape[0], first_vp.dtype)])
+        second_vp = np.concatenate([second_vp, np.ones(extra.shape[0], second_vp.dtype)])
+        sup = np.concatenate([sup, np.ones(extra.shape[0])])
     if corner.shape[0] == 0 or not man.any():
         return []
-    sup = np.ones(corner.shape[0]) if support is None else np.asarray(support, float)
     lo = np.minimum(first_vp, second_vp)
     hi = np.maximum(first_vp, second_vp)
     horiz = man & (lo == 0) & (hi == 1)
