@@ -158,7 +158,7 @@ def _run_play(args) -> int:
     ``ROS_DOMAIN_ID`` / ``ROS_AUTOMATIC_DISCOVERY_RANGE`` as for any ROS 2 process.
     """
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.duration import Duration
 
     from bendpath_ros.bags.reader import BagError, ImageBag
     from bendpath_ros.replay.player import BagPlayer
@@ -171,8 +171,6 @@ def _run_play(args) -> int:
         return _error(str(err))
     rclpy.init()
     node = rclpy.create_node('bendpath_bag_play')
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
     try:
         player = BagPlayer(node, bag, args.publish_as)
         name = player.publisher.topic_name
@@ -185,7 +183,8 @@ def _run_play(args) -> int:
         print(f'playing {len(bag)} messages of {bag.topic} on {name} at x{args.rate:g}',
               flush=True)
         result = player.play(rate=args.rate)
-        executor.spin_once(timeout_sec=0.2)  # let reliable messages go out
+        # reliable publisher: do not exit before the subscribers have the last messages
+        player.publisher.wait_for_all_acked(Duration(seconds=5))
         print(f'published {result.published} messages')
         if result.error is not None:
             return _error(str(result.error))
