@@ -144,6 +144,11 @@ def run(args) -> int:
     print(f'  bag process vs live on the {len(both)} frames both processed: same motion '
           f'{same_motion}/{len(both)}, same evidence (slope or none) {same_nan}/{len(both)}'
           + (f', max |slope difference| {max(diffs):.2e} rad' if diffs else ''))
+    reasons = _failsafe_reasons(offline.csv)
+    if reasons:
+        print(f'  advisor in fail-safe (brakes to its safe speed) on {sum(reasons.values())}/'
+              f'{offline.frames} frames (bag process): '
+              + ', '.join(f'{why} {n}' for why, n in reasons.most_common()))
     print('  node exit status after SIGINT: '
           + ', '.join(f'{n} {c}' for n, c in live.returncodes.items()))
     print(f'  wrote {sheet_path if tiles else "(no overlay received: no contact sheet)"}, '
@@ -153,6 +158,24 @@ def run(args) -> int:
           f'{out / "processed"} (offline) -- open them in Foxglove')
     print(f'  total {time.monotonic() - started:.1f} s')
     return 0 if summary.processed > 0 else 1
+
+
+def _failsafe_reasons(csv_path):
+    """Count the offline frames the advisor spent in fail-safe, by kind of reason."""
+    import csv
+    from collections import Counter
+    counts: Counter = Counter()
+    with open(csv_path, newline='') as stream:
+        for row in csv.DictReader(stream):
+            reason = row.get('reason') or ''
+            if reason.startswith('fail-safe: '):
+                why = reason[len('fail-safe: '):]
+                kind = ('low confidence' if why.startswith('confidence') else
+                        'no slope evidence' if why.startswith('slope is') else
+                        'recovering' if why.startswith('recovering') else
+                        'timeout' if why.startswith('no slope for') else why)
+                counts[kind] += 1
+    return counts
 
 
 def _caption(record, t0: int) -> list[str]:

@@ -316,7 +316,7 @@ def slope_plot(records: list[FrameRecord], enter_rad: float, exit_rad: float,
         y = py(math.radians(deg))
         cv2.line(image, (left - 4, y), (left, y), (0, 0, 0))
         _text(image, f'{deg:+d}', (left - 40, y + 5))
-    _text(image, 'G (deg)', (4, top - 4))
+    _text(image, 'G (deg)', (4, top - 22))
     t_step = max(1, int(round(t_max / 10)))
     for t in range(0, int(t_max) + 1, t_step):
         x = px(t)
