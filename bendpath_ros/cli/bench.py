@@ -184,11 +184,13 @@ def _manhattan_segments(n: int, width: int, height: int, seed: int = 0) -> np.nd
 def time_segment_scaling(repeat: int) -> list[dict]:
     """Vanishing points and angle projections vs the number of segments (640x480).
 
-    Reported twice: with the default caps (time must saturate) and with the VP segment cap
-    lifted to 5000 (time must grow linearly, never quadratically).
+    Reported twice: with the default caps (time must saturate) and with the caps lifted
+    (time must grow linearly, never quadratically).
     """
     rows = []
     uncapped = VanishingConfig(max_segments=5000)
+    ap_uncapped = AngleProjectionConfig(max_segments=100000, max_candidates=10000000,
+                                        max_pairs=100000)
     for n in SCALING_SEGMENTS:
         seg = _manhattan_segments(n, 640, 480, seed=n)
         row = {'segments': n}
@@ -199,14 +201,16 @@ def time_segment_scaling(repeat: int) -> list[dict]:
                 vp = estimate_vanishing_points(seg, (480, 640), cfg)
                 times.append(1e3 * (time.perf_counter() - t0))
             row[label] = _stats(times)
-        times, pairs = [], 0
-        for _ in range(max(3, repeat)):
-            t0 = time.perf_counter()
-            ap = find_angle_projections(seg, vp)
-            times.append(1e3 * (time.perf_counter() - t0))
-            pairs = len(ap)
-        row['angle_projections'] = _stats(times)
-        row['corner_pairs'] = pairs
+        for label, cfg in (('angle_projections', None),
+                           ('angle_projections_uncapped', ap_uncapped)):
+            times, pairs = [], 0
+            for _ in range(max(3, repeat)):
+                t0 = time.perf_counter()
+                ap = find_angle_projections(seg, vp, cfg)
+                times.append(1e3 * (time.perf_counter() - t0))
+                pairs = len(ap)
+            row[label] = _stats(times)
+            row['corner_pairs' if cfg is None else 'corner_pairs_uncapped'] = pairs
         rows.append(row)
     return rows
 
@@ -296,14 +300,18 @@ def run(args) -> int:
         report['segment_scaling'] = segs
         out_text.append('\n'.join(rows))
         cap = VanishingConfig().max_segments
+        acap = AngleProjectionConfig().max_segments
         rows = ['### growth with segment count (640x480, median ms)', '',
                 f'| segments | vanishing (cap {cap}) | vanishing (no cap) | '
-                'angle proj. | corner pairs |', '|---:|---:|---:|---:|---:|']
+                f'angle proj. (cap {acap}) | angle proj. (no cap) | corner pairs (no cap) |',
+                '|---:|---:|---:|---:|---:|---:|']
         for r in segs:
             rows.append(
                 f'| {r["segments"]} | {r["vanishing"]["median"]:.2f} | '
                 f'{r["vanishing_uncapped"]["median"]:.2f} | '
-                f'{r["angle_projections"]["median"]:.2f} | {r["corner_pairs"]} |')
+                f'{r["angle_projections"]["median"]:.2f} | '
+                f'{r["angle_projections_uncapped"]["median"]:.2f} | '
+                f'{r["corner_pairs_uncapped"]} |')
         out_text.append('\n'.join(rows))
     print('\n\n'.join(out_text))
     if args.json:

@@ -58,12 +58,15 @@ class AngleProjectionConfig:
     max_pairs: int = field(default=2000, metadata={
         'description': 'hard cap on the number of angle projections (longest kept)',
         'range': (0, 100000)})
-    max_per_cell: int = field(default=16, metadata={
+    max_per_cell: int = field(default=12, metadata={
         'description': 'endpoints kept per grid cell (longest segments first); bounds the '
                        'work on dense clutter',
         'range': (1, 10000)})
-    max_candidates: int = field(default=50000, metadata={
-        'description': 'hard cap on endpoint pairs examined (bounds time on dense images)',
+    max_segments: int = field(default=1000, metadata={
+        'description': 'only the longest segments are paired (bounds time on dense images)',
+        'range': (2, 100000)})
+    max_candidates: int = field(default=20000, metadata={
+        'description': 'hard cap on close endpoint pairs examined (longest kept)',
         'range': (0, 10000000)})
     vp_angle_tol_deg: float = field(default=2.0, metadata={
         'description': 'a line converges to an LVP when its angular residual is below '
@@ -145,8 +148,9 @@ def _endpoint_pairs(ends: np.ndarray, weight: np.ndarray, cell: float, per_cell:
 
     ``ends`` is (P, 2), ``weight`` (P,) ranks points inside a cell (the ``per_cell``
     heaviest of each cell are kept, so dense clutter cannot blow up the pair count).
-    Each point is compared with the points of the 3 x 3 neighbouring cells only; the
-    total is capped at ``cap``.  Returns two int arrays (unordered pairs, each once).
+    Each point is compared with the points of the 3 x 3 neighbouring cells only; when more
+    than ``cap`` close pairs exist, those of the heaviest points are kept.  Returns two int
+    arrays (unordered pairs, each once).
     """
     gx = np.floor(ends[:, 0] / cell).astype(np.int64)
     gy = np.floor(ends[:, 1] / cell).astype(np.int64)
@@ -163,10 +167,10 @@ def _endpoint_pairs(ends: np.ndarray, weight: np.ndarray, cell: float, per_cell:
     order, skey = order[keep], skey[keep]
     key_kept = key[order]
     out_i, out_j = [], []
-    total = 0
-    # the 9 neighbour offsets, each one vectorised over all points
+    cell2 = cell * cell
     # half of the 3 x 3 neighbourhood: the cell itself (i < j) and 4 of its 8 neighbours,
-    # so that every unordered pair of neighbouring cells is visited exactly once
+    # so that every unordered pair of neighbouring cells is visited exactly once; each
+    # offset is vectorised over all points (at most per_cell partners per point)
     for dx, dy in ((0, 0), (1, -1), (1, 0), (1, 1), (0, 1)):
         nk = key_kept + dx * stride + dy
         lo = np.searchsorted(skey, nk, side='left')
@@ -178,21 +182,20 @@ def _endpoint_pairs(ends: np.ndarray, weight: np.ndarray, cell: float, per_cell:
         src = np.repeat(order, cnt)
         first = np.cumsum(cnt) - cnt
         dst = order[np.repeat(lo - first, cnt) + np.arange(total_cnt)]
+        gap = ends[src] - ends[dst]
+        keep = gap[:, 0] ** 2 + gap[:, 1] ** 2 <= cell2
         if dx == 0 and dy == 0:
-            keep = src < dst
-            src, dst = src[keep], dst[keep]
-        out_i.append(src)
-        out_j.append(dst)
-        total += src.size
-        if total >= cap:
-            break
+            keep &= src < dst
+        out_i.append(src[keep])
+        out_j.append(dst[keep])
     if not out_i:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    i = np.concatenate(out_i)[:cap]
-    j = np.concatenate(out_j)[:cap]
-    d = np.hypot(*(ends[i] - ends[j]).T)
-    close = d <= cell
-    return i[close], j[close]
+    i = np.concatenate(out_i)
+    j = np.concatenate(out_j)
+    if i.size > cap:  # keep the pairs of the longest segments, deterministically
+        top = np.argsort(-(weight[i] + weight[j]), kind='stable')[:cap]
+        i, j = i[np.sort(top)], j[np.sort(top)]
+    return i, j
 
 
 def find_angle_projections(segments: np.ndarray, vanishing: VanishingPoints | None,
@@ -230,6 +233,8 @@ def find_angle_projections(segments: np.ndarray, vanishing: VanishingPoints | No
     if valid.sum() < 2 or cfg.max_pairs == 0:
         return _empty()
     idx = np.flatnonzero(valid)
+    if idx.size > cfg.max_segments:
+        idx = np.sort(idx[np.argsort(-length[idx], kind='stable')[:cfg.max_segments]])
     s = seg[idx]
     ln = length[idx]
     ends = np.concatenate([s[:, 0:2], s[:, 2:4]], axis=0)  # endpoint e of seg e % n'
@@ -238,23 +243,27 @@ def find_angle_projections(segments: np.ndarray, vanishing: VanishingPoints | No
     ea, eb = _endpoint_pairs(ends, np.r_[ln, ln], 2.0 * tol_max, cfg.max_per_cell,
                              cfg.max_candidates)
     sa, sb = ea % m, eb % m
-    keep = sa != sb
-    ea, eb, sa, sb = ea[keep], eb[keep], sa[keep], sb[keep]
+    # per-pair tolerance; both endpoints within tol of the corner => |e_a - e_b| <= 2 tol
+    tol = np.minimum(np.maximum(cfg.corner_tol,
+                                cfg.corner_tol_rel * np.minimum(ln[sa], ln[sb])), tol_max)
+    gap = ends[ea] - ends[eb]
+    keep = (sa != sb) & (gap[:, 0] ** 2 + gap[:, 1] ** 2 <= 4.0 * tol * tol)
+    ea, eb, sa, sb, tol = ea[keep], eb[keep], sa[keep], sb[keep], tol[keep]
     if ea.size == 0:
         return _empty()
     lines = segments_to_lines(s)
     d = segment_directions(s)
     cosang = np.abs(np.sum(d[sa] * d[sb], axis=1))
     keep = cosang < math.cos(math.radians(cfg.min_angle_deg))
-    ea, eb, sa, sb = ea[keep], eb[keep], sa[keep], sb[keep]
-    p = intersect_lines(lines[sa], lines[sb])
-    fin = p[:, 2] == 1.0
-    tol = np.minimum(np.maximum(cfg.corner_tol,
-                                cfg.corner_tol_rel * np.minimum(ln[sa], ln[sb])), tol_max)
-    da = np.hypot(*(p[:, :2] - ends[ea]).T)
-    db = np.hypot(*(p[:, :2] - ends[eb]).T)
-    keep = fin & (da <= tol) & (db <= tol)
-    sa, sb, p = sa[keep], sb[keep], p[keep, :2]
+    ea, eb, sa, sb, tol = ea[keep], eb[keep], sa[keep], sb[keep], tol[keep]
+    # Gamma (Eq. 13); lines meeting at >= min_angle_deg are never parallel, so w != 0
+    ph = intersect_lines(lines[sa], lines[sb], normalize=False)
+    p = ph[:, :2] / ph[:, 2:3]
+    da = p - ends[ea]
+    db = p - ends[eb]
+    t2 = tol * tol
+    keep = ((da[:, 0] ** 2 + da[:, 1] ** 2 <= t2) & (db[:, 0] ** 2 + db[:, 1] ** 2 <= t2))
+    sa, sb, p = sa[keep], sb[keep], p[keep]
     if sa.size == 0:
         return _empty()
     # one projection per segment pair (two short segments can match at both ends)

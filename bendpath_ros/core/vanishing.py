@@ -31,9 +31,18 @@ intrinsics-free estimator built from well-known pieces:
    a point with too few inliers is re-completed from the other two.
 
 Roles: VP3 is the point whose direction (with the estimated focal length) is closest to
-the image vertical, MVP the one of the other two closest to the image centre, VP2 the
-remaining one.  With no structure at all the result is the default guess (MVP at the
-image centre, VP2 horizontal and VP3 vertical at infinity) with confidence 0.
+the image vertical, MVP the one of the other two closest to the image centre (with the
+principal point at the centre this is the same as the smallest angle to the optical
+axis), VP2 the remaining one.
+
+Confidence: ``min(1, E / full_confidence_explained) * min(1, (n2 - min_inliers + 1) /
+full_confidence_inliers)`` with E the fraction of segment length explained by the three
+points and n2 the inlier count of the second best supported one (one supported direction
+is not a Manhattan frame); when only one direction is found the frame is completed around
+it with the median prior focal length and the confidence is at most 0.25.  With no
+structure at all the result is the default guess (MVP at the image centre, VP2 horizontal
+and VP3 vertical at infinity) with confidence 0.  Per-point support is
+``np.bincount(segment_vp[segment_vp >= 0])``.
 """
 
 from __future__ import annotations
