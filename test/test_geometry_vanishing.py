@@ -174,3 +174,36 @@ def test_no_manhattan_structure_gives_vertical_vp3():
     d3 = _dirs(vp.vp3, 600.0)[0]
     assert abs(d3[1]) > math.cos(math.radians(5))
     assert vp.confidence < 0.9
+
+
+@pytest.mark.parametrize('image', [
+    np.zeros((0, 0), np.uint8), np.zeros((1, 1, 3), np.uint8), np.full((480, 640), 77, np.uint8),
+    np.full((480, 640, 3), 4000, np.uint16), np.zeros((2, 2000), np.uint8),
+    np.random.default_rng(8).integers(0, 65536, (240, 320), dtype=np.uint16),
+    np.random.default_rng(9).normal(0, 1, (240, 320, 3)).astype(np.float32),
+])
+def test_geometry_chain_on_any_image_content(image):
+    from bendpath_ros.core.angle_projections import find_angle_projections
+    seg = detect_segments(image)
+    shape = image.shape if image.size else (1, 1)
+    vp = estimate_vanishing_points(seg, shape)
+    ap = find_angle_projections(seg, vp)
+    assert vp.confidence < 0.35
+    assert np.all(np.isfinite(vp.vps)) and vp.segment_vp.shape == (len(seg),)
+    assert len(ap) <= len(seg) ** 2
+
+
+def test_large_image_and_plane_scene():
+    sc = render_scene('corridor', width=3000, height=2000, focal=2400.0,
+                      rot=rotation(6, -3, 1), seed=2)
+    vp = estimate_vanishing_points(detect_segments(sc.image), sc.image.shape)
+    assert _angle(vp.mvp, sc.vps[2], sc.focal) < 2.0
+    assert _angle(vp.vp3, sc.vps[1], sc.focal) < 2.0
+    # a single tiled floor: the two floor directions are found, the vertical one has no
+    # segment of its own (it is only the orthogonal completion)
+    sc = render_scene('plane', rot=rotation(12, 10, 0), seed=3)
+    seg = detect_segments(sc.image)
+    vp = estimate_vanishing_points(seg, sc.image.shape)
+    assert _angle(vp.mvp, sc.vps[2], sc.focal) < 2.0
+    assert _angle(vp.vp2, sc.vps[0], sc.focal) < 2.0
+    assert np.sum(vp.segment_vp == 2) <= 0.05 * len(seg)
