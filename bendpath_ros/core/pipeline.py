@@ -230,6 +230,46 @@ def _transverse_ends(seg: np.ndarray, seg_vp: np.ndarray, van) -> np.ndarray:
     return np.concatenate([t[ok, 0:2], t[ok, 2:4]])
 
 
+def _edge_x(line: np.ndarray, y: float) -> float:
+    return float(-(line[1] * y + line[2]) / line[0])
+
+
+def _board_floor(surfaces: list[Surface], planes: list, shape: tuple[int, int]
+                 ) -> list[Surface]:
+    """Floor (and farther board planes) from the path edges traced by board ends.
+
+    The near board plane (:func:`~bendpath_ros.core.slope.board_edge_planes`) bounds the
+    floor by its two edges from the image bottom up to its vanishing point (up to its
+    farthest board when a farther plane follows); a farther plane becomes a bending
+    surface between its edges over its rows.  They replace the floor wedge of the
+    Manhattan corners, whose angular extent only spans the corners found.
+    """
+    if not planes:
+        return surfaces
+    h, w = shape
+    near = planes[0]
+    bottom = h - 0.5
+    top = near.y_range[0] if len(planes) > 1 else float(near.vp[1])
+    top = min(max(top, -0.5), bottom)
+    poly = np.array([[_edge_x(near.left, bottom), bottom], [_edge_x(near.left, top), top],
+                     [_edge_x(near.right, top), top], [_edge_x(near.right, bottom), bottom]])
+    out = [s for s in surfaces if s.kind != 'floor']
+    n = min(near.n_left, near.n_right)
+    out.append(Surface(kind='floor', label=Label.PATH_FLOOR, polygon=poly,
+                       support=float(near.n_left + near.n_right),
+                       confidence=float(min(1.0, n / 12.0))))
+    for far in planes[1:]:
+        y0, y1 = max(far.y_range[0], float(far.vp[1])), far.y_range[1]
+        if y1 - y0 < 2:
+            continue
+        poly = np.array([[_edge_x(far.left, y1), y1], [_edge_x(far.left, y0), y0],
+                         [_edge_x(far.right, y0), y0], [_edge_x(far.right, y1), y1]])
+        out.append(Surface(kind='bending', label=Label.BENDING_SURFACE, polygon=poly,
+                           support=float(far.n_left + far.n_right),
+                           confidence=float(min(1.0, min(far.n_left, far.n_right) / 12.0))))
+    return out
+
+
 def _empty_result(method: str, shape: tuple[int, int], timer: _Timer, reason: str
                   ) -> SceneUnderstanding:
     return SceneUnderstanding(method=method, image_shape=shape,
@@ -304,13 +344,14 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
     manh = manhattan_surfaces(ap.corner, ap.first_vp, ap.second_vp, ap.manhattan, van.mvp,
                               van.vp2, van.vp3, shape, support_ap, cfg.manhattan,
                               floor_points=_transverse_ends(seg, seg_vp, van))
+    planes = board_edge_planes(seg, shape, cfg.slope)
+    manh = _board_floor(manh, planes, shape)
     manh = [replace(s, quad_3d=manhattan_quad(s.kind, s.polygon, van.mvp, shape, depth_d),
                     slope_rad=0.0 if s.kind == 'floor' else None) for s in manh]
     timer.lap('manhattan')
 
     # Dominant slope: consensus vanishing points of sloped planes (free segment pairs and
     # the Eq. 32 Psi of the bending surfaces) against the refined MVP of the near plane.
-    planes = board_edge_planes(seg, shape, cfg.slope)
     if planes:
         mvp_ref, mvp_support = planes[0].vp, float(min(planes[0].n_left, planes[0].n_right))
     else:
