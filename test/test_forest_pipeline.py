@@ -142,6 +142,10 @@ def test_fusion_rule_confident_method_wins_agreement_is_kept():
     weak_b = fuse(_result('forest', a, 0.5), _result('bending', b, 0.05))
     assert weak_b.mask[0].tolist() == [1, 1, 1, 4, 4, 4]
     assert weak_b.details['weights'] == (0.5, 0.0)
+    # A method that found no path does not veto the other one's road.
+    empty = fuse(_result('forest', a, 0.2), _result('bending', np.zeros_like(b), 0.9))
+    assert empty.mask[0].tolist() == [1, 1, 1, 4, 4, 4]
+    assert empty.details['weights'] == (0.2, 0.0)
     # bending_weight scales the bending vote.
     heavy = fuse(_result('forest', a, 0.5), _result('bending', b, 0.3),
                  FusionConfig(bending_weight=3.0))

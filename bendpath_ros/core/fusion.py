@@ -9,7 +9,9 @@ contour and evidence lines, plus the colour cue).  The rule, per pixel of the pa
 
 so where the two agree the pixel is path, where they disagree the more confident method
 wins, and with equal weights the union is kept.  A method whose confidence is below
-``min_confidence`` does not vote; when neither votes the result has confidence 0 and the
+``min_confidence`` does not vote, nor does a method that found no path pixel at all (its
+confidence is then about other things -- a slope, side walls -- and must not veto the
+other method's road); when neither votes the result has confidence 0 and the
 forest mask (its best guess) is returned.  Pixels that only the bending method calls path
 keep its label (1 floor or 2 bending surface); side and overhead labels come from the
 forest result (it labels every pixel), otherwise from bending.  The slope, the motion and
@@ -89,11 +91,12 @@ def fuse(forest: SceneUnderstanding | None, bending: SceneUnderstanding | None,
                          f'bending {bending.image_shape}')
     wf = float(forest.confidence) if forest is not None else 0.0
     wb = cfg.bending_weight * float(bending.confidence) if bending is not None else 0.0
-    wf = wf if wf >= cfg.min_confidence else 0.0
-    wb = wb if (bending is not None and bending.confidence >= cfg.min_confidence) else 0.0
     base = forest if forest is not None else bending
     pf = _path(forest.mask) if forest is not None else None
     pb = _path(bending.mask) if bending is not None else None
+    wf = wf if (pf is not None and wf >= cfg.min_confidence and pf.any()) else 0.0
+    wb = wb if (pb is not None and bending.confidence >= cfg.min_confidence
+                and pb.any()) else 0.0
     agreement = float('nan')
     if pf is not None and pb is not None:
         union = np.logical_or(pf, pb).sum()
