@@ -218,3 +218,18 @@ def test_cli_make_and_info(tmp_path, capsys):
     text = capsys.readouterr().out
     assert 'sensor_msgs/msg/CompressedImage  3 msgs  <- image topic' in text
     assert 'duration: 0.400 s' in text
+
+
+def test_truncated_sqlite3_bag_names_the_db3_file(tmp_path):
+    make_bag(frames(12, width=320, height=240), tmp_path / 'bag', rate_hz=10.0,
+             storage='sqlite3')
+    storage = tmp_path / 'bag' / 'bag.db3'
+    _truncate(storage, tmp_path / 'cut.db3', 0.5)
+    shutil.copy(tmp_path / 'cut.db3', storage)
+    # sqlite3 refuses a truncated file as a whole: nothing is readable, and the error
+    # says which file and that no message could be read
+    with pytest.raises(BagCorruptError) as info:
+        list(ImageBag(tmp_path / 'bag'))
+    assert info.value.path == storage and info.value.count == 0
+    assert str(storage) in str(info.value) and 'before its first image message' in str(
+        info.value)

@@ -211,11 +211,12 @@ class ImageBag:
             raise BagError(f'{self.path}: {err}') from err
         except Exception as err:  # noqa: BLE001 - any refusal: try the record-by-record path
             self.open_error = f'{type(err).__name__}: {err}'
-        files = [f for f in _storage_files(self.path) if f.suffix == '.mcap' and f.is_file()]
+        files = [f for f in _storage_files(self.path)
+                 if f.suffix in ('.mcap', '.db3') and f.is_file()]
         if not files:
             raise BagError(f'{self.path}: cannot open bag: {self.open_error}')
         self.damaged = True
-        self.storage = 'mcap (damaged, read record by record)'
+        self.storage = f'{files[0].suffix[1:]} (damaged, read record by record)'
         counts: dict[str, list] = {}
         stamps: list[int] = []
         for _, channel, log_time, _ in self._stream_records(files, count_only=True):
@@ -239,7 +240,8 @@ class ImageBag:
             return chosen[0].name, chosen[0].msgtype
         if not images:
             if self.damaged:
-                raise BagCorruptError(self.path, None, 0, self.open_error)
+                raise BagCorruptError(self._damaged_file or self.path, None, 0,
+                                      self._stream_error or self.open_error)
             raise BagError(f'{self.path}: no image topic (sensor_msgs Image or '
                            f'CompressedImage); topics: {listing}')
         if len(images) > 1:
@@ -256,7 +258,8 @@ class ImageBag:
         last: BagMessage | None = None
         count = 0
         if self.damaged:
-            files = [f for f in _storage_files(self.path) if f.suffix == '.mcap']
+            files = [f for f in _storage_files(self.path)
+                     if f.suffix in ('.mcap', '.db3') and f.is_file()]
             for _, channel, log_time, data in self._stream_records(files, count_only=False):
                 if channel.topic != self.topic:
                     continue
@@ -286,14 +289,21 @@ class ImageBag:
     def _stream_records(self, files: list[Path], count_only: bool):
         """Yield ``(schema, channel, log_time, data)`` of every intact message in ``files``.
 
-        Stops quietly at the first damaged record, remembering the file in
-        ``_damaged_file``; ``count_only`` skips copying the payloads.
+        MCAP files are read record by record (:class:`mcap.stream_reader.StreamReader`),
+        sqlite3 files row by row in insertion order.  Stops quietly at the first damaged
+        record, remembering the file in ``_damaged_file``; ``count_only`` skips copying
+        the payloads.
         """
         from mcap.exceptions import McapError
         from mcap.records import Channel, Message, Schema
         from mcap.stream_reader import StreamReader
 
         for file in files:
+            if file.suffix == '.db3':
+                yield from self._stream_sqlite(file, count_only)
+                if self._damaged_file is not None:
+                    return
+                continue
             schemas: dict[int, str] = {}
             channels: dict[int, _Channel] = {}
             try:
@@ -316,6 +326,33 @@ class ImageBag:
                 self._stream_error = (f'{self.open_error}; reading on stopped at: '
                                       f'{type(err).__name__}: {err}')
                 return
+
+
+    def _stream_sqlite(self, file: Path, count_only: bool):
+        """Yield the intact rows of a damaged rosbag2 sqlite3 file (see _stream_records)."""
+        import sqlite3
+        try:
+            db = sqlite3.connect(f'file:{file}?mode=ro', uri=True)
+        except sqlite3.Error as err:
+            self._damaged_file = file
+            self._stream_error = f'{self.open_error}; sqlite3: {err}'
+            return
+        try:
+            topics = {tid: _Channel(name, msgtype) for tid, name, msgtype in
+                      db.execute('SELECT id, name, type FROM topics')}
+            column = 'length(data)' if count_only else 'data'
+            for tid, log_time, data in db.execute(
+                    f'SELECT topic_id, timestamp, {column} FROM messages ORDER BY id'):
+                channel = topics.get(tid)
+                if channel is None:
+                    raise sqlite3.DatabaseError(f'message on unknown topic id {tid}')
+                yield None, channel, int(log_time), b'' if count_only else bytes(data)
+        except sqlite3.Error as err:
+            self._damaged_file = file
+            self._stream_error = (f'{self.open_error}; reading on stopped at: '
+                                  f'{type(err).__name__}: {err}')
+        finally:
+            db.close()
 
 
 @dataclass(frozen=True)
