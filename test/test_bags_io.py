@@ -233,3 +233,21 @@ def test_truncated_sqlite3_bag_names_the_db3_file(tmp_path):
     assert info.value.path == storage and info.value.count == 0
     assert str(storage) in str(info.value) and 'before its first image message' in str(
         info.value)
+
+
+def test_video_file_to_bag_at_its_own_rate(tmp_path, capsys):
+    video = tmp_path / 'drive.avi'
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*'MJPG'), 12.0, (96, 64))
+    for i in range(9):
+        writer.write(frame(i))
+    writer.release()
+    assert cli_main(['bag', 'make', '--video', str(video), str(tmp_path / 'bag')]) == 0
+    messages = list(ImageBag(tmp_path / 'bag'))
+    assert len(messages) == 9
+    assert [m.log_time_ns - messages[0].log_time_ns for m in messages] == \
+        [round(i * 1e9 / 12.0) for i in range(9)]
+    for i, message in enumerate(messages):  # MJPG is lossy; the square still moves
+        _, image = decode(message)
+        assert image[15, 6 + 3 * i:14 + 3 * i].mean() > 180
+    assert cli_main(['bag', 'info', str(tmp_path / 'bag')]) == 0
+    assert 'rosbag2 directory, mcap storage' in capsys.readouterr().out

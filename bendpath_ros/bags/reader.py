@@ -202,7 +202,9 @@ class ImageBag:
     def _read_topics(self) -> list[TopicSummary]:
         try:
             with Reader(self.path) as reader:
-                self.storage = reader.storage.__class__.__name__
+                kinds = sorted({f.suffix[1:] for f in _storage_files(self.path)}) or ['?']
+                self.storage = (f'rosbag2 directory, {"+".join(kinds)} storage'
+                                if self.path.is_dir() else f'bare {self.path.suffix[1:]} file')
                 self.start_ns = reader.start_time if reader.message_count else 0
                 self.duration_ns = reader.duration if reader.message_count else 0
                 return [TopicSummary(name, info.msgtype or '?', info.msgcount)
