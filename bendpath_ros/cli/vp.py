@@ -75,7 +75,11 @@ def run(args) -> int:
     vp_cfg = VanishingConfig()
     result: dict[str, dict] = {}
     status = 0
-    for path in list_images(args.inputs):
+    paths = list_images(args.inputs)
+    if not paths:
+        print('bendpath vp: no input images', file=sys.stderr)
+        status = 1
+    for path in paths:
         try:
             img = read_image(path)
             seg = detect_segments(img, line_cfg)
