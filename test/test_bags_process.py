@@ -176,3 +176,15 @@ def test_image_topic_messages_decode_like_the_node(drive):
     message = next(iter(ImageBag(drive)))
     msg = deserialize_message(message.rawdata, Image)
     assert (msg.width, msg.height, msg.encoding) == (320, 240, 'bgr8')
+
+
+def test_compressed_input_gives_full_size_outputs(tmp_path):
+    bag = tmp_path / 'jpeg'
+    make_bag(frames_from_synthetic(4, 320, 240, seed=3), bag, rate_hz=5.0,
+             compressed='jpeg', start_ns=START)
+    summary = process_bag(bag, tmp_path / 'out', STAMPED)
+    assert summary.frames == 4
+    topics = read_topics(tmp_path / 'out')
+    assert [stamp_of(m) for _, _, m in topics['/bendpath/mask']] == \
+        [stamp_ns(i, 5.0, START) for i in range(4)]
+    assert {(m.width, m.height) for _, _, m in topics['/bendpath/mask']} == {(320, 240)}
