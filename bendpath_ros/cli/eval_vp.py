@@ -60,7 +60,7 @@ def run(args) -> int:
     print(f'| all three | {s.aa3:.3f} | {s.aa5:.3f} | {s.aa10:.3f} | {s.median:.2f} |')
     print(f'| VP3 alone | {s.vp3_aa3:.3f} | {s.vp3_aa5:.3f} | {s.vp3_aa10:.3f} | '
           f'{s.vp3_median:.2f} |')
-    print(f'\n{s.ms_per_image:.1f} ms per image (median)')
+    print(f'\n{s.ms_per_image:.1f} ms per image (median wall), {s.cpu_ms_per_image:.1f} ms CPU')
     if args.json:
         Path(args.json).write_text(json.dumps({'scores': s.as_dict(), 'errors_deg': per_image},
                                               indent=1) + '\n')

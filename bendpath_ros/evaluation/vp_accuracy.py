@@ -108,6 +108,7 @@ class VpScores:
     vp3_median: float
     n_images: int
     ms_per_image: float = float('nan')
+    cpu_ms_per_image: float = float('nan')
 
     def as_dict(self) -> dict[str, float]:
         """Return the scores as a plain dict (JSON friendly)."""
@@ -115,7 +116,8 @@ class VpScores:
 
 
 def score_errors(errors: np.ndarray, vertical_errors: np.ndarray,
-                 ms_per_image: float = float('nan')) -> VpScores:
+                 ms_per_image: float = float('nan'),
+                 cpu_ms_per_image: float = float('nan')) -> VpScores:
     """Summarise per-point errors (M,) and VP3-alone errors (images,) into VpScores."""
     e = np.asarray(errors, float).ravel()
     v = np.asarray(vertical_errors, float).ravel()
@@ -123,7 +125,8 @@ def score_errors(errors: np.ndarray, vertical_errors: np.ndarray,
                     aa10=angular_accuracy(e, 10), median=float(np.median(e)),
                     vp3_aa3=angular_accuracy(v, 3), vp3_aa5=angular_accuracy(v, 5),
                     vp3_aa10=angular_accuracy(v, 10), vp3_median=float(np.median(v)),
-                    n_images=int(v.size), ms_per_image=ms_per_image)
+                    n_images=int(v.size), ms_per_image=ms_per_image,
+                    cpu_ms_per_image=cpu_ms_per_image)
 
 
 def evaluate_method(frames: Sequence[YudFrame],
@@ -131,7 +134,8 @@ def evaluate_method(frames: Sequence[YudFrame],
                     read: Callable[[Path], np.ndarray] | None = None) -> tuple[VpScores, dict]:
     """Run ``predict(image) -> (3, 3) homogeneous points`` on every frame and score it.
 
-    Time is wall time of ``predict`` only (image decoding excluded), median per image.
+    Time is the wall time and the thread CPU time of ``predict`` only (image decoding
+    excluded), median per image; CPU time is not inflated by other processes.
 
     Returns
     -------
@@ -145,14 +149,16 @@ def evaluate_method(frames: Sequence[YudFrame],
             if img is None:
                 raise ValueError(f'{path}: not a readable image')
             return img
-    errs, verts, times, per = [], [], [], {}
+    errs, verts, times, cpus, per = [], [], [], [], {}
     for fr in frames:
         img = read(fr.image_path)
-        t0 = time.perf_counter()
+        c0, t0 = time.thread_time(), time.perf_counter()
         pred = predict(img)
         times.append(1000.0 * (time.perf_counter() - t0))
+        cpus.append(1000.0 * (time.thread_time() - c0))
         e = vp_errors_deg(pred, fr)
         errs.append(e)
         verts.append(e[fr.vertical])
         per[fr.name] = [float(x) for x in e]
-    return score_errors(np.concatenate(errs), np.array(verts), float(np.median(times))), per
+    return score_errors(np.concatenate(errs), np.array(verts), float(np.median(times)),
+                        float(np.median(cpus))), per
