@@ -162,3 +162,19 @@ def test_bad_spec_raises_value_error():
         render_scene('not a spec')
     with pytest.raises(ValueError):
         sequence_specs(0)
+
+
+def test_canopy_is_overhead_and_darkens_the_sky():
+    base = SceneSpec(**SMALL, pitch_rad=-0.05, seed=4)
+    open_sky = render_scene(base)
+    leafy = render_scene(replace(base, canopy_cover=0.6, canopy_height_m=5.0))
+    # over flat ground the canopy only replaces sky: the same labels, label 5
+    np.testing.assert_array_equal(open_sky.mask, leafy.mask)
+    over = open_sky.mask == Label.OVERHEAD
+    grey_open = open_sky.image[over].mean(axis=1)
+    grey_leafy = leafy.image[over].mean(axis=1)
+    darker = (grey_leafy < grey_open - 40).mean()
+    assert 0.2 < darker < 0.95
+    # more cover, more leaves
+    denser = render_scene(replace(base, canopy_cover=0.9)).image[over].mean(axis=1)
+    assert (denser < grey_open - 40).mean() > darker

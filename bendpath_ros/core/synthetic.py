@@ -115,6 +115,11 @@ class SceneSpec:
     frame_index: int = _f(0, 'Frame number (sensor noise of a sequence).', 0, 2**31 - 1)
     noise_sigma: float = _f(3.0, 'Sensor noise standard deviation, grey levels.', 0.0, 50.0)
     shadows: bool = _f(True, 'Soft canopy shadows on the ground.')
+    canopy_cover: float = _f(0.0, 'Fraction of an overhead leaf canopy that is leaves '
+                             '(0 = open sky); canopy is label 5 like the sky.', 0.0, 1.0)
+    canopy_height_m: float = _f(5.0, 'Height of the canopy above the near ground.', 2.0, 50.0)
+    canopy_far_m: float = _f(30.0, 'The canopy covers forward distances below this.',
+                             1.0, 1000.0)
     name: str = _f('', 'Free-form tag (e.g. the sequence phase).')
 
     def __post_init__(self):
@@ -331,6 +336,7 @@ class _Look:
     clouds: np.ndarray
     shade: np.ndarray
     tree: np.ndarray
+    shade_sorted: np.ndarray
     offset: np.ndarray
     grass_rgb: np.ndarray
     soil_rgb: np.ndarray
@@ -375,6 +381,18 @@ def _textures(bank: int) -> dict:
                 tree=_periodic_noise(rng, 1.5, low_cut=1.0))
 
 
+def _look_textures(bank: int) -> dict:
+    tex = dict(_textures(bank))
+    tex['shade_sorted'] = _sorted_texture(bank)
+    return tex
+
+
+@functools.lru_cache(maxsize=_TEXTURE_BANKS)
+def _sorted_texture(bank: int) -> np.ndarray:
+    """Sorted values of a bank's ``shade`` texture (its quantiles set the canopy cover)."""
+    return np.sort(_textures(bank)['shade'].ravel())
+
+
 @functools.lru_cache(maxsize=16)
 def _look(seed: int) -> _Look:
     """Appearance of a seed: textures, colours, lighting (cached, read-only arrays)."""
@@ -388,7 +406,7 @@ def _look(seed: int) -> _Look:
     weather = rng.uniform(0, 1)
     wood = np.array([0.55, 0.38, 0.22]) * (1 - weather) + np.array([0.55, 0.52, 0.48]) * weather
     return _look_f32(
-        **_textures(seed % _TEXTURE_BANKS),
+        **_look_textures(seed % _TEXTURE_BANKS),
         offset=rng.uniform(0.0, _TEX, 2),
         grass_rgb=grass * rng.uniform(0.8, 1.2, 3),
         soil_rgb=np.array([0.40, 0.32, 0.24]) * rng.uniform(0.8, 1.2, 3),
@@ -684,12 +702,34 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
         c = np.flatnonzero(~inside)
         t_f[c], side_f[c], s_fence[c], h_fence[c] = _fence_hits(
             spec, oy, dx[c], dy[c], dz[c], t_ground[c])
-    hit_left = side_f == Label.LEFT_SIDE
-    hit_right = side_f == Label.RIGHT_SIDE
-    idx_g = np.flatnonzero((t_ground < _FAR) & ~hit_left & ~hit_right)
+    # overhead canopy: leaves on the plane Y = canopy_height where a smooth texture is
+    # above the quantile giving (about) the requested cover, nearer than ground and fences
+    canopy = np.zeros(n, bool)
+    t_canopy = np.zeros(0, np.float32)
+    if spec.canopy_cover > 0.0 and spec.canopy_height_m > spec.camera_height_m:
+        up = np.flatnonzero(dy > 1e-3)
+        tc = np.float32(spec.canopy_height_m - spec.camera_height_m) / dy[up]
+        zc = tc * dz[up]
+        near = np.flatnonzero((zc < spec.canopy_far_m) & (tc < t_ground[up]) & (tc < t_f[up]))
+        up, tc, zc = up[near], tc[near], zc[near]
+        xc, zt = tc * dx[up], zc + np.float32(spec.travel_m)
+        # smooth crowns (the same pattern as the ground shadows) with ragged leafy edges
+        leaf = _sample(look.shade, xc * 14.0 + look.offset[1], zt * 14.0 + look.offset[0]) + \
+            0.12 * (_sample(look.grass, xc * 80.0, zt * 80.0) - 0.5)
+        sorted_tex = look.shade_sorted
+        thr = sorted_tex[min(int((1.0 - spec.canopy_cover) * sorted_tex.size),
+                             sorted_tex.size - 1)]
+        keep = leaf > thr
+        canopy[up[keep]] = True
+        t_canopy = np.zeros(n, np.float32)
+        t_canopy[up[keep]] = tc[keep]
+    hit_left = (side_f == Label.LEFT_SIDE) & ~canopy
+    hit_right = (side_f == Label.RIGHT_SIDE) & ~canopy
+    idx_g = np.flatnonzero((t_ground < _FAR) & ~hit_left & ~hit_right & ~canopy)
+    idx_c = np.flatnonzero(canopy)
     idx_l = np.flatnonzero(hit_left)
     idx_r = np.flatnonzero(hit_right)
-    idx_n = np.flatnonzero((t_ground >= _FAR) & ~hit_left & ~hit_right)
+    idx_n = np.flatnonzero((t_ground >= _FAR) & ~hit_left & ~hit_right & ~canopy)
 
     # path on the ground (compact arrays over the ground pixels)
     tgd = t_ground[idx_g]
@@ -723,6 +763,7 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
     mask[idx_l] = Label.LEFT_SIDE
     mask[idx_r] = Label.RIGHT_SIDE
     mask[idx_n[~treeline]] = Label.OVERHEAD
+    mask[idx_c] = Label.OVERHEAD
 
     # colours are built channel-first, (3, N) RGB float32: broadcasting over a long inner
     # axis is several times faster than over (N, 3)
@@ -760,8 +801,8 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
     light = np.where(far_plane, look.ambient + sun_k * max(float(n_far @ look.sun), 0.0),
                      look.ambient + sun_k * max(float(look.sun[1]), 0.0)).astype(np.float32)
     if spec.shadows:
-        sh = _sample(look.shade, gx * 6.0 + look.offset[1],
-                     (gz + np.float32(spec.travel_m)) * 6.0 + look.offset[0])
+        sh = _sample(look.shade, gx * 14.0 + look.offset[1],
+                     (gz + np.float32(spec.travel_m)) * 14.0 + look.offset[0])
         light *= 1.0 - (1.0 - look.overcast) * 0.45 * np.clip((sh - 0.5) * 5.0, 0.0, 1.0)
     _put(img, idx_g, _haze(col * light, tgd, look))
 
@@ -788,6 +829,13 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
     tcol = look.tree_rgb[:, None] * (0.6 + 0.8 * _sample(look.tree, azim * 400.0,
                                                           elev * 400.0))
     _put(img, idx_n, np.where(treeline, tcol, sky_rgb))
+    if idx_c.size:
+        # leaves: dark green, speckled, a little lighter where the sun comes through
+        tcd = t_canopy[idx_c]
+        speck = _sample(look.grass, tcd * dx[idx_c] * 90.0, tcd * dz[idx_c] * 90.0)
+        leaves = look.tree_rgb[:, None] * (0.3 + 1.8 * speck * speck) * \
+            (look.ambient + 0.4 * (1.0 - look.overcast))
+        _put(img, idx_c, _haze(leaves, tcd, look))
 
     # the camera: gain, vignetting, noise, gamma
     img *= vig * np.float32(look.gain * 255.0)
@@ -819,7 +867,8 @@ def random_spec(seed: int, **overrides) -> SceneSpec:
     """Draw a varied :class:`SceneSpec` from ``seed`` (geometry and appearance).
 
     Slopes are drawn uniformly in [-12, 12] degrees with a 25 % chance of an exactly
-    flat scene, bends in 40 % of the scenes; ``overrides`` replace drawn fields.
+    flat scene, bends in 40 % of the scenes, an overhead canopy in 35 %; ``overrides``
+    replace drawn fields.
     """
     rng = np.random.default_rng([seed, 12345])
     flat = rng.random() < 0.25
@@ -845,6 +894,9 @@ def random_spec(seed: int, **overrides) -> SceneSpec:
         bend_start_m=float(rng.uniform(5.0, 15.0)),
         travel_m=float(rng.uniform(0, 100)),
         seed=int(seed), name=f'random_{seed}')
+    if rng.random() < 0.35:
+        values.update(canopy_cover=float(rng.uniform(0.3, 0.8)),
+                      canopy_height_m=float(rng.uniform(3.5, 8.0)))
     values.update(overrides)
     return SceneSpec(**values)
 
