@@ -801,8 +801,8 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
     light = np.where(far_plane, look.ambient + sun_k * max(float(n_far @ look.sun), 0.0),
                      look.ambient + sun_k * max(float(look.sun[1]), 0.0)).astype(np.float32)
     if spec.shadows:
-        sh = _sample(look.shade, gx * 14.0 + look.offset[1],
-                     (gz + np.float32(spec.travel_m)) * 14.0 + look.offset[0])
+        sh = _sample(look.shade, gx * 6.0 + look.offset[1],
+                     (gz + np.float32(spec.travel_m)) * 6.0 + look.offset[0])
         light *= 1.0 - (1.0 - look.overcast) * 0.45 * np.clip((sh - 0.5) * 5.0, 0.0, 1.0)
     _put(img, idx_g, _haze(col * light, tgd, look))
 
