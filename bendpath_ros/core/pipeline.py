@@ -78,6 +78,10 @@ class BendingConfig:
     single_pair_confidence: float = field(default=0.3, metadata={
         'description': 'confidence factor of a surface that is in no combination',
         'range': (0.0, 1.0)})
+    receding_floor_fallback: bool = field(default=True, metadata={
+        'description': 'without board planes or MVP-VP2 floor corners, take the floor wedge '
+                       'from the end points of MVP segments below the MVP (the receding '
+                       'floor edges of Manhattan floor projections whose VP2 line is missing)'})
     overlap_iou: float = field(default=0.5, metadata={
         'description': 'a surface whose bounding box overlaps a better one by more than '
                        'this IoU is dropped',
@@ -230,6 +234,16 @@ def _transverse_ends(seg: np.ndarray, seg_vp: np.ndarray, van) -> np.ndarray:
     return np.concatenate([t[ok, 0:2], t[ok, 2:4]])
 
 
+def _receding_ends(seg: np.ndarray, seg_vp: np.ndarray, van) -> np.ndarray:
+    """Return end points ``(K, 2)`` of MVP segments below the MVP (receding floor edges)."""
+    t = seg[seg_vp == 0]
+    if t.shape[0] == 0 or abs(van.mvp[2]) < 1e-12:
+        return np.zeros((0, 2))
+    mvp_y = van.mvp[1] / van.mvp[2]
+    t = t[np.minimum(t[:, 1], t[:, 3]) > mvp_y]
+    return np.concatenate([t[:, 0:2], t[:, 2:4]])
+
+
 def _edge_x(line: np.ndarray, y: float) -> float:
     return float(-(line[1] * y + line[2]) / line[0])
 
@@ -346,6 +360,12 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
                               floor_points=_transverse_ends(seg, seg_vp, van))
     planes = board_edge_planes(seg, shape, cfg.slope)
     manh = _board_floor(manh, planes, shape)
+    if cfg.bending.receding_floor_fallback and not any(s.kind == 'floor' for s in manh):
+        rec = _receding_ends(seg, seg_vp, van)
+        manh += [s for s in manhattan_surfaces(
+            np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0, np.int64),
+            np.zeros(0, bool), van.mvp, van.vp2, van.vp3, shape, None, cfg.manhattan,
+            floor_points=rec) if s.kind == 'floor']
     manh = [replace(s, quad_3d=manhattan_quad(s.kind, s.polygon, van.mvp, shape, depth_d),
                     slope_rad=0.0 if s.kind == 'floor' else None) for s in manh]
     timer.lap('manhattan')
