@@ -2,10 +2,14 @@
 
 An angle projection is a pair of segments that meet in a 2D corner: the intersection
 Gamma of their lines (Eq. 13) lies within ``corner_tol`` pixels of an endpoint of *both*
-segments.  Candidates are found with a uniform grid over the segment endpoints (cell size
-``2 * corner_tol``): only endpoints in the same or a neighbouring cell are paired, so the
-cost grows with the number of nearby endpoints, never with all ``N^2`` pairs, and the
-number of pairs is capped by ``max_pairs`` (the longest pairs are kept).
+segments (the tolerance grows with the shorter segment, ``corner_tol_rel``, up to
+``2 * corner_tol``, because LSD often stops a little short of a corner).  Candidates are
+found with a uniform grid over the endpoints of the ``max_segments`` longest segments
+(cell size = the largest endpoint gap a corner allows): each endpoint is compared only with
+the endpoints of its own and the neighbouring cells (at most ``max_per_cell`` per cell,
+longest segments first), so the cost is linear in the number of segments, never ``N^2``;
+the close endpoint pairs (``max_candidates``) and the projections (``max_pairs``) are
+capped, keeping the longest.
 
 A *Manhattan* angle projection has both lines converging to two different layout
 vanishing points (MVP, VP2, VP3): each line is assigned to the LVP with the smallest
