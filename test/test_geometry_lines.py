@@ -175,3 +175,22 @@ def test_refine_segments_recovers_subpixel_edge():
     # a refinement that would jump further than the window is rejected
     far = seg + np.array([0, 8.0, 0, 8.0])
     np.testing.assert_array_equal(lines_mod.refine_segments(img, far, LineConfig(), 2), far)
+
+
+class _FakeFLD:
+    """Stands in for cv2.ximgproc's Fast Line Detector: OpenCV 4.x (N, 1, 4) output."""
+
+    def detect(self, img):
+        return np.array([[[10, 10, 60, 10]], [[10, 10, 10, 50]]], np.float32)
+
+
+def test_detector_fallback_and_clear_error(monkeypatch):
+    monkeypatch.setattr(lines_mod, '_DETECTORS', {})
+    monkeypatch.delattr(cv2, 'createLineSegmentDetector', raising=False)
+    monkeypatch.delattr(cv2, 'ximgproc', raising=False)
+    with pytest.raises(RuntimeError, match='no line segment detector'):
+        detect_segments(_square_image())
+    fake = type('ximgproc', (), {'createFastLineDetector': staticmethod(_FakeFLD)})
+    monkeypatch.setattr(cv2, 'ximgproc', fake, raising=False)
+    seg = detect_segments(np.zeros((64, 64), np.uint8), LineConfig(refine_segments=0))
+    np.testing.assert_allclose(seg, [[10, 10, 60, 10], [10, 10, 10, 50]])
