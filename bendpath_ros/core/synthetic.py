@@ -2,7 +2,8 @@
 
 A pinhole camera looks along a boardwalk of transverse planks (optionally with longitudinal
 kerb boards) between two fences (vertical posts plus horizontal rails or sagging ropes), on
-grass or soil, with a distant treeline and sky.  The path ahead is a flat section near the
+grass or soil, with a distant treeline, sky and optionally an overhead leaf canopy.  The
+path ahead is a flat section near the
 camera followed, from ``slope_start_m`` on, by a section with gradient ``slope_rad``
 (positive uphill) and/or a circular bend starting at ``bend_start_m``.  These are the scenes
 of the bending-path paper (000, Sec. 1: "ropes, planks and fences"; Table 3 slopes).
@@ -26,6 +27,17 @@ Ground truth
 surface it stands on* (the near flat section), i.e. the sign convention of Eq. 33 / Table 3:
 positive = up-sloping (accelerate), negative = down-sloping (brake).  It is 0 when the
 sloped section starts beyond ``SceneSpec.lookahead_m`` or the scene is flat.
+
+Modelling choices
+-----------------
+- The ground height depends on the world ``Z`` only (two planes meeting on the line
+  ``Z = slope_start_m``), so every intersection stays analytic; on a bend the slope starts
+  on that straight line across the ground, not at an arc length.
+- Fences are see-through: labels 3 / 4 mark post, rail and rope *material* only, never the
+  grass seen between them.
+- Label 2 marks the planks "ahead": on the sloped plane and/or on the bend; label 1 the
+  near, flat, straight planks.  Plank gaps belong to the path.
+- The sign of yaw, roll and the bend are checked by tests on rendered masks.
 
 Cost: about 30-40 ms per 640x480 frame on one core (``bendpath synth`` prints the median);
 textures come from a few cached banks shared by all seeds.
@@ -54,7 +66,7 @@ from bendpath_ros.core.types import Label
 __all__ = [
     'CameraParams', 'SceneSpec', 'SyntheticScene', 'render_scene', 'random_spec',
     'sequence_specs', 'generate_sequence', 'path_point', 'fence_point', 'ground_height',
-    'SEQUENCE_PHASES',
+    'SEQUENCE_PHASES', 'camera_of',
 ]
 
 _TEX = 256  # side of the periodic noise textures, texels
