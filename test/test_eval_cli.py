@@ -101,3 +101,34 @@ def test_eval_cli_runs_the_pipeline_and_reports_bad_input(synth_dir, tmp_path):
     assert eval_cli.run(args, methods=boom) == 1
     js = json.loads((tmp_path / 'ev3' / 'eval.json').read_text())
     assert 'ZeroDivisionError' in js['frames'][0]['errors']['boom']
+
+
+def test_eval_cli_strict_variant_on_ycor_layout(tmp_path):
+    data = tmp_path / 'ycor'
+    labels = np.zeros((20, 30), np.uint8)
+    labels[10:, 5:25] = 1       # smooth trail
+    labels[10:, 25:30] = 3      # rough trail: path, but not in the strict variant
+    labels[:4] = 8              # sky
+    labels[-2:] = 0             # hood: ignored
+    for i in range(3):
+        d = data / f'iid{i:06d}'
+        d.mkdir(parents=True)
+        cv2.imwrite(str(d / 'labels.png'), np.roll(labels, i, axis=1))
+        cv2.imwrite(str(d / 'rgb.jpg'), np.full((20, 30, 3), 90, np.uint8))
+    smooth_only = {'smooth': lambda image: labels * (labels == 1)}
+    out = tmp_path / 'ev'
+    args = build_parser(only='eval').parse_args(['eval', str(data), '--out', str(out),
+                                                 '--quiet'])
+    assert eval_cli.run(args, methods=smooth_only) == 0
+    js = json.loads((out / 'eval.json').read_text())
+    assert js['class_sets'] == ['path', 'path_strict']
+    # frame 0: the method is exactly the strict truth; the normal truth adds rough trail
+    f0 = js['frames'][0]['scores']['smooth']
+    assert f0['path_strict']['iou'] == pytest.approx(1.0)
+    assert f0['path']['iou'] == pytest.approx(160 / 200)  # 8 rows x 20 of 8 rows x 25
+    args = build_parser(only='eval').parse_args(['eval', str(data), '--out', str(out),
+                                                 '--quiet', '--strict'])
+    assert eval_cli.run(args, methods=smooth_only) == 0
+    js = json.loads((out / 'eval.json').read_text())
+    assert js['class_sets'] == ['path_strict']
+    assert '## path, strict variant' in (out / 'eval.md').read_text()
