@@ -42,6 +42,7 @@ from bendpath_ros.core.reconstruction import (
     ReconstructionInput,
     bending_quads,
     manhattan_quad,
+    tilt_quad,
 )
 from bendpath_ros.core.slope import (
     SlopeCandidates,
@@ -248,8 +249,16 @@ def _edge_x(line: np.ndarray, y: float) -> float:
     return float(-(line[1] * y + line[2]) / line[0])
 
 
-def _board_floor(surfaces: list[Surface], planes: list, shape: tuple[int, int]
-                 ) -> list[Surface]:
+def _quad(s: Surface, mvp: np.ndarray, shape: tuple[int, int], depth_d: float
+          ) -> np.ndarray | None:
+    q = manhattan_quad(s.kind, s.polygon, mvp, shape, depth_d)
+    if q is not None and s.kind == 'bending' and s.slope_rad is not None:
+        q = tilt_quad(q, s.slope_rad)
+    return q
+
+
+def _board_floor(surfaces: list[Surface], planes: list, shape: tuple[int, int],
+                 far_slopes: np.ndarray) -> list[Surface]:
     """Floor (and farther board planes) from the path edges traced by board ends.
 
     The near board plane (:func:`~bendpath_ros.core.slope.board_edge_planes`) bounds the
@@ -272,14 +281,14 @@ def _board_floor(surfaces: list[Surface], planes: list, shape: tuple[int, int]
     out.append(Surface(kind='floor', label=Label.PATH_FLOOR, polygon=poly,
                        support=float(near.n_left + near.n_right),
                        confidence=float(min(1.0, n / 12.0))))
-    for far in planes[1:]:
+    for far, slope in zip(planes[1:], far_slopes, strict=True):
         y0, y1 = max(far.y_range[0], float(far.vp[1])), far.y_range[1]
         if y1 - y0 < 2:
             continue
         poly = np.array([[_edge_x(far.left, y1), y1], [_edge_x(far.left, y0), y0],
                          [_edge_x(far.right, y0), y0], [_edge_x(far.right, y1), y1]])
         out.append(Surface(kind='bending', label=Label.BENDING_SURFACE, polygon=poly,
-                           support=float(far.n_left + far.n_right),
+                           slope_rad=float(slope), support=float(far.n_left + far.n_right),
                            confidence=float(min(1.0, min(far.n_left, far.n_right) / 12.0))))
     return out
 
@@ -359,15 +368,19 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
                               van.vp2, van.vp3, shape, support_ap, cfg.manhattan,
                               floor_points=_transverse_ends(seg, seg_vp, van))
     planes = board_edge_planes(seg, shape, cfg.slope)
-    manh = _board_floor(manh, planes, shape)
+    far_slopes = surface_slopes(np.array([p.vp for p in planes[1:]]).reshape(-1, 3),
+                                planes[0].vp if planes else van.mvp, van.vp2, shape,
+                                van.focal_px, cfg.slope)
+    manh = _board_floor(manh, planes, shape, far_slopes)
     if cfg.bending.receding_floor_fallback and not any(s.kind == 'floor' for s in manh):
         rec = _receding_ends(seg, seg_vp, van)
         manh += [s for s in manhattan_surfaces(
             np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0, np.int64),
             np.zeros(0, bool), van.mvp, van.vp2, van.vp3, shape, None, cfg.manhattan,
             floor_points=rec) if s.kind == 'floor']
-    manh = [replace(s, quad_3d=manhattan_quad(s.kind, s.polygon, van.mvp, shape, depth_d),
-                    slope_rad=0.0 if s.kind == 'floor' else None) for s in manh]
+    manh = [replace(s, quad_3d=_quad(s, van.mvp, shape, depth_d),
+                    slope_rad=(s.slope_rad if s.kind == 'bending'
+                               else 0.0 if s.kind == 'floor' else None)) for s in manh]
     timer.lap('manhattan')
 
     # Dominant slope: consensus vanishing points of sloped planes (free segment pairs and

@@ -159,3 +159,12 @@ def manhattan_quad(kind: str, polygon: np.ndarray, mvp: np.ndarray,
         xs = x0 if kind == 'left' else x1
         r = np.array([[xs, y1, z_eps], [xs, y1, z_xi], [xs, y0, z_xi], [xs, y0, z_eps]])
     return _rotate_about_centre(r, rotation(rho, 0.0)) / depth_d
+
+
+def tilt_quad(quad: np.ndarray, slope_rad: float) -> np.ndarray:
+    """Rotate a horizontal ``(4, 3)`` quad about its centre by the slope (Eq. 49-53).
+
+    Same convention as :func:`bending_quads`: ``Rx(-G)`` in the y-down frame, so that an
+    up-slope's far edge rises.
+    """
+    return _rotate_about_centre(np.asarray(quad, dtype=np.float64), rotation(0.0, -slope_rad))
