@@ -66,7 +66,7 @@ class LineConfig:
         'description': 'LSD gradient quantisation bound; larger ignores weak gradients and '
                        'runs faster (OpenCV default 2.0)',
         'range': (0.5, 20.0)})
-    refine_segments: int = field(default=150, metadata={
+    refine_segments: int = field(default=300, metadata={
         'description': 'the longest segments found at the working resolution are re-fitted '
                        'to the full-resolution edge (sub-pixel); 0 disables',
         'range': (0, 5000)})
@@ -254,11 +254,12 @@ def refine_segments(grey: np.ndarray, segments: np.ndarray, config: LineConfig |
     profile across the segment is sampled (bilinear, ``cv2.remap``) at
     ``config.refine_samples`` points along it and ``2 * window + 1`` offsets along its
     normal; the edge of each profile is the extremum of the central difference, located
-    to sub-pixel precision by a parabola; a weighted total-least-squares line through the
-    edge points (weights = gradient magnitude) replaces the segment's line and the
-    endpoints are projected onto it.  A fit that moves an endpoint by more than
-    ``window`` pixels or turns the line by more than 3 degrees is rejected (the segment
-    is kept as it was).
+    to sub-pixel precision by a parabola (samples with less than half the segment's mean
+    gradient are ignored); a weighted least-squares line through the edge offsets
+    (weights = gradient magnitude, in the segment's own frame) replaces the segment's line
+    and the endpoints are moved onto it along the normal.  A fit that moves an endpoint by
+    more than ``window`` pixels or turns the line by more than 3 degrees is rejected (the
+    segment is kept as it was).
 
     Parameters
     ----------
@@ -287,48 +288,46 @@ def refine_segments(grey: np.ndarray, segments: np.ndarray, config: LineConfig |
     m = int(cfg.refine_samples)
     tpos = np.linspace(0.1, 0.9, m)
     offs = np.arange(-window, window + 1, dtype=np.float64)
-    # (k, m, o) sample grid
-    base = p1[:, None, :] + tpos[None, :, None] * d[:, None, :]
-    pts = base[:, :, None, :] + offs[None, None, :, None] * nrm[:, None, None, :]
-    mapx = pts[..., 0].reshape(k * m, -1).astype(np.float32)
-    mapy = pts[..., 1].reshape(k * m, -1).astype(np.float32)
+    # (k * m, o) sample grid, float32 maps for cv2.remap
+    bx = (p1[:, 0, None] + tpos[None, :] * d[:, 0, None]).reshape(-1, 1)
+    by = (p1[:, 1, None] + tpos[None, :] * d[:, 1, None]).reshape(-1, 1)
+    mapx = (bx + offs[None, :] * np.repeat(nrm[:, 0], m)[:, None]).astype(np.float32)
+    mapy = (by + offs[None, :] * np.repeat(nrm[:, 1], m)[:, None]).astype(np.float32)
     prof = cv2.remap(grey, mapx, mapy, cv2.INTER_LINEAR,
                      borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
-    inside = ((mapx >= 0) & (mapx <= grey.shape[1] - 1) & (mapy >= 0)
-              & (mapy <= grey.shape[0] - 1)).all(axis=1)
-    g = np.abs(prof[:, 2:] - prof[:, :-2]) * 0.5          # derivative at offsets[1:-1]
+    inside = ((mapx.min(axis=1) >= 0) & (mapx.max(axis=1) <= grey.shape[1] - 1)
+              & (mapy.min(axis=1) >= 0) & (mapy.max(axis=1) <= grey.shape[0] - 1))
+    g = np.abs(prof[:, 2:] - prof[:, :-2])                 # 2 x derivative at offs[1:-1]
     j = np.argmax(g, axis=1)
     rows = np.arange(g.shape[0])
     jj = np.clip(j, 1, g.shape[1] - 2)
     a, b, c = g[rows, jj - 1], g[rows, jj], g[rows, jj + 1]
     den = a - 2 * b + c
     with np.errstate(divide='ignore', invalid='ignore'):
-        delta = np.where(den < 0, 0.5 * (a - c) / den, 0.0)
-    delta = np.clip(delta, -0.5, 0.5)
-    interior = (j >= 1) & (j <= g.shape[1] - 2)
-    shift = offs[1:-1][jj] + delta                          # along the normal, pixels
+        delta = np.clip(np.where(den < 0, 0.5 * (a - c) / den, 0.0), -0.5, 0.5)
+    shift = (offs[1:-1][jj] + delta).reshape(k, m)       # edge offset along the normal
     peak = b.reshape(k, m)
-    wgt = np.where((interior & inside).reshape(k, m), peak, 0.0)
-    med = np.median(peak, axis=1, keepdims=True)
-    wgt = np.where(peak >= 0.5 * med, wgt, 0.0)
-    q = base + shift.reshape(k, m)[..., None] * nrm[:, None, :]
+    good = (inside & (j >= 1) & (j <= g.shape[1] - 2)).reshape(k, m)
+    good &= peak >= 0.5 * peak.mean(axis=1, keepdims=True)
+    wgt = np.where(good, peak, 0.0)
+    # weighted line fit offset = a0 + b0 (t - t_c) in the segment's own frame (t along the
+    # segment in units of its length); the turn is small (< 3 degrees), so this equals
+    # the total-least-squares line up to O(turn^2)
     wsum = wgt.sum(axis=1)
-    ok = (wsum > 0) & ((wgt > 0).sum(axis=1) >= 4)
+    ok = (wsum > 0) & (good.sum(axis=1) >= 4)
     wn = wgt / np.maximum(wsum, 1e-12)[:, None]
-    cen = np.einsum('km,kmi->ki', wn, q)
-    r = q - cen[:, None, :]
-    sxx = np.einsum('km,km->k', wn, r[..., 0] ** 2)
-    syy = np.einsum('km,km->k', wn, r[..., 1] ** 2)
-    sxy = np.einsum('km,km->k', wn, r[..., 0] * r[..., 1])
-    ang = 0.5 * np.arctan2(2 * sxy, sxx - syy)
-    nu = np.stack([np.cos(ang), np.sin(ang)], axis=1)
-    nu = np.where(np.sum(nu * u, axis=1, keepdims=True) < 0, -nu, nu)
-    # project the old endpoints on the new line
-    e1 = cen + np.sum((p1 - cen) * nu, axis=1, keepdims=True) * nu
-    e2 = cen + np.sum((p2 - cen) * nu, axis=1, keepdims=True) * nu
-    moved = np.maximum(np.hypot(*(e1 - p1).T), np.hypot(*(e2 - p2).T))
-    turn = np.abs(np.sum(nu * nrm, axis=1))                # sin of the rotation
-    ok &= (moved <= window) & (turn <= math.sin(math.radians(3.0)))
+    tc = wn @ tpos
+    sc = np.sum(wn * shift, axis=1)
+    dt = tpos[None, :] - tc[:, None]
+    var = np.sum(wn * dt * dt, axis=1)
+    slope = np.sum(wn * dt * (shift - sc[:, None]), axis=1) / np.maximum(var, 1e-12)
+    o1 = sc - slope * tc                                     # new offset at p1
+    o2 = sc + slope * (1.0 - tc)                             # new offset at p2
+    e1 = p1 + o1[:, None] * nrm
+    e2 = p2 + o2[:, None] * nrm
+    moved = np.maximum(np.abs(o1), np.abs(o2))
+    turn = np.abs(slope) / np.maximum(ln, 1e-12)             # tan of the rotation
+    ok &= (moved <= window) & (turn <= math.tan(math.radians(3.0)))
     seg[:k] = np.where(ok[:, None], np.concatenate([e1, e2], axis=1), sub)
     return seg
 
