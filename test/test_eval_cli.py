@@ -38,6 +38,8 @@ def test_synth_writes_the_documented_layout(synth_dir):
     assert set(np.unique(labels)) <= {0, 1, 2, 3, 4, 5}
     truth = json.loads((f0 / 'truth.json').read_text())
     assert {'slope_rad', 'focal_px', 'vp_path', 'camera', 'spec'} <= truth.keys()
+    surface = cv2.imread(str(f0 / 'side_surface.png'), cv2.IMREAD_UNCHANGED)
+    assert surface.shape == (120, 160) and set(np.unique(surface)) <= {0, 3, 4}
     ds = open_dataset(synth_dir)
     assert ds.layout == 'synth' and ds.has_side and ds.has_slope and len(ds.frames) == 5
     t = ds.frames[0].load_truth()
@@ -50,6 +52,10 @@ def test_baselines_in_the_run_match_an_independent_computation(synth_dir):
     res = evaluate(ds, {'oracle': _oracle(ds)})
     assert res.summaries[('oracle', 'path')].dataset_iou == pytest.approx(1.0)
     assert res.summaries[('oracle', 'side')].mean_iou == pytest.approx(1.0)
+    assert res.class_sets == ('path', 'side', 'side_surface')
+    # the oracle knows the material only: the surfaces are larger
+    assert res.summaries[('oracle', 'side_surface')].total.fn > 0
+    assert res.summaries[('oracle', 'side_surface')].total.fp == 0
     truths = [f.load_truth() for f in ds.frames]
     base = average_mask((t.path, None) for t in truths)
     assert res.baselines['path'].threshold == pytest.approx(base.threshold)

@@ -178,3 +178,20 @@ def test_canopy_is_overhead_and_darkens_the_sky():
     # more cover, more leaves
     denser = render_scene(replace(base, canopy_cover=0.9)).image[over].mean(axis=1)
     assert (denser < grey_open - 40).mean() > darker
+
+
+def test_side_surface_contains_the_fence_material_and_the_gaps():
+    spec = SceneSpec(**SMALL, fence_style='rope', post_spacing_m=2.0, post_width_m=0.1,
+                     travel_m=0.0, kerb_width_m=0.1)
+    scene = render_scene(spec)
+    surf, mask = scene.side_surface, scene.mask
+    for lab in (Label.LEFT_SIDE, Label.RIGHT_SIDE):
+        # every material pixel is on the surface of the same side
+        assert (surf[mask == lab] == lab).all()
+    # a point between posts and between the ropes: grass behind the fence, surface in front
+    gap = fence_point(spec, 'right', np.array([5.0]), 0.25)
+    uv = np.round(scene.camera.project(gap)[0]).astype(int)
+    assert mask[uv[1], uv[0]] == Label.UNCLASSIFIED
+    assert surf[uv[1], uv[0]] == Label.RIGHT_SIDE
+    # the planks and the sky are never fence surface
+    assert not surf[np.isin(mask, [1, 2, 5])].any()

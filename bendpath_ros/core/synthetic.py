@@ -221,6 +221,11 @@ class SyntheticScene:
         (equal to ``vp_path`` when flat).
     camera : CameraParams
     spec : SceneSpec
+    side_surface : (H, W) uint8
+        The fence *surfaces* (3 left, 4 right): every pixel whose ray crosses a fence between
+        the ground and the top rail before anything else, the grass seen through the fence
+        included -- the vertical side planes a geometric method estimates.  ``mask`` keeps
+        only the material (posts, rails, ropes).
     """
 
     image: np.ndarray
@@ -232,6 +237,7 @@ class SyntheticScene:
     vp_ahead: np.ndarray
     camera: CameraParams
     spec: SceneSpec
+    side_surface: np.ndarray | None = None
 
     def truth_dict(self) -> dict:
         """JSON-serialisable ground truth (what ``bendpath synth`` writes)."""
@@ -510,6 +516,9 @@ def _fence_hits(spec: SceneSpec, oy: float, dx, dy, dz, t_limit):
         Arc length along the fence (travel included) at the hit.
     h : (N,) float32
         Height of the hit above the ground; encoded ``-1 - h`` on posts.
+    surface_side : (N,) uint8
+        Side of the nearest fence *surface* crossed between the ground and the top rail
+        (material or not), or of the material hit (post tops); 0 where none.
     """
     n = dx.shape[0]
     half = spec.path_width_m / 2.0 + spec.fence_offset_m
@@ -600,7 +609,21 @@ def _fence_hits(spec: SceneSpec, oy: float, dx, dy, dz, t_limit):
         out_s[j] = s_t[sel]
         out_h[j] = enc_h[sel]
         start = stop
-    return out_t, out_side, out_s, out_h
+    # the fence *surface* (ground to top rail, see-through parts included), nearest per ray
+    surf_t = np.full(n, _FAR, np.float32)
+    surf_side = np.zeros(n, np.uint8)
+    start = 0
+    for g in c_idx:
+        stop = start + g.size
+        sel = start + np.flatnonzero(h[start:stop] <= top)
+        j = idx[sel]
+        better = t[sel] < surf_t[j]
+        sel, j = sel[better], j[better]
+        surf_t[j] = t[sel]
+        surf_side[j] = side[sel]
+        start = stop
+    surf_side = np.where(surf_side > 0, surf_side, out_side)  # plus the post tops
+    return out_t, out_side, out_s, out_h, surf_side
 
 
 def _ground_coords(spec: SceneSpec, x: np.ndarray, z: np.ndarray):
@@ -702,6 +725,7 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
     t_f = np.full(n, _FAR, np.float32)
     side_f = np.zeros(n, np.uint8)
     s_fence, h_fence = np.zeros(n, np.float32), np.zeros(n, np.float32)
+    surface = np.zeros(n, np.uint8)
     if spec.fence_style != 'none':
         # a ray that meets the ground between the fences on the straight section never
         # crosses a fence surface on its way there: skip those rays
@@ -712,7 +736,7 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
             # the ground (gradient max(tan G, 0)): it never enters the band
             inside |= dy >= np.float32(max(tg, 0.0)) * np.sqrt(np.maximum(1.0 - dy * dy, 0.0))
         c = np.flatnonzero(~inside)
-        t_f[c], side_f[c], s_fence[c], h_fence[c] = _fence_hits(
+        t_f[c], side_f[c], s_fence[c], h_fence[c], surface[c] = _fence_hits(
             spec, oy, dx[c], dy[c], dz[c], t_ground[c])
     # overhead canopy: leaves on the plane Y = canopy_height where a smooth texture is
     # above the quantile giving (about) the requested cover, nearer than ground and fences
@@ -776,6 +800,7 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
     mask[idx_r] = Label.RIGHT_SIDE
     mask[idx_n[~treeline]] = Label.OVERHEAD
     mask[idx_c] = Label.OVERHEAD
+    surface[canopy] = 0
 
     # colours are built channel-first, (3, N) RGB float32: broadcasting over a long inner
     # axis is several times faster than over (N, 3)
@@ -869,7 +894,7 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
         image=image, mask=mask.reshape(h_img, w_img), slope_rad=float(slope_ahead),
         surface_slopes={'near': 0.0, 'ahead': float(spec.slope_rad)},
         focal_px=float(spec.focal_px), vp_path=vp_path, vp_ahead=vp_ahead, camera=cam,
-        spec=spec)
+        spec=spec, side_surface=surface.reshape(h_img, w_img))
 
 
 # --------------------------------------------------------------------------- datasets

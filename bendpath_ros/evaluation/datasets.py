@@ -13,9 +13,11 @@ Layouts (``open_dataset`` detects them; each frame is one sub-directory ``<root>
 ``synth``
     What ``bendpath synth`` writes (:func:`write_synthetic_frame`): ``synth.json`` at the
     root (generator, seed, frame ids), and per frame ``image.png`` (BGR), ``labels.png``
-    (8-bit grey, the label ids of ``design.md``) and ``truth.json`` (true slope, vanishing
-    points, camera, the scene spec).  Path = {1, 2}, side = {3, 4}, nothing ignored; the
-    strict variant is the same as the normal one.
+    (8-bit grey, the label ids of ``design.md``), ``side_surface.png`` (8-bit grey, 3 / 4
+    on the fence surfaces, see-through parts included) and ``truth.json`` (true slope,
+    vanishing points, camera, the scene spec).  Path = {1, 2}, side = {3, 4} (material),
+    side surface from ``side_surface.png``; nothing ignored; the strict variant is the same
+    as the normal one.
 """
 
 from __future__ import annotations
@@ -46,6 +48,8 @@ class Truth:
         The strict path variant where the data set defines one.
     side : (H, W) bool or None
         Side structures (labels 3, 4) where the data set has them.
+    side_surface : (H, W) bool or None
+        The fence surfaces, see-through parts included (generated data).
     ignore : (H, W) bool or None
         Pixels not scored.
     slope_rad : float or None
@@ -57,6 +61,7 @@ class Truth:
     side: np.ndarray | None = None
     ignore: np.ndarray | None = None
     slope_rad: float | None = None
+    side_surface: np.ndarray | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -102,8 +107,12 @@ class Frame:
         slope = None
         if meta_path.is_file():
             slope = json.loads(meta_path.read_text()).get('slope_rad')
+        surface_path = self.truth_path.with_name('side_surface.png')
+        surface = None
+        if surface_path.is_file():
+            surface = read_label_png(surface_path) > 0
         return Truth(path=(labels == 1) | (labels == 2), side=(labels == 3) | (labels == 4),
-                     slope_rad=None if slope is None else float(slope))
+                     side_surface=surface, slope_rad=None if slope is None else float(slope))
 
 
 @dataclass(frozen=True)
@@ -123,6 +132,12 @@ class Dataset:
     def has_side(self) -> bool:
         """Whether side-structure truth exists."""
         return self.layout == 'synth'
+
+    @property
+    def has_side_surface(self) -> bool:
+        """Whether fence-surface truth exists (generated data)."""
+        return self.layout == 'synth' and bool(self.frames) and \
+            (self.frames[0].truth_path.parent / 'side_surface.png').is_file()
 
     @property
     def has_slope(self) -> bool:
@@ -262,6 +277,9 @@ def write_synthetic_frame(out_dir: Path | str, frame_id: str, scene) -> Path:
         raise ValueError(f'{d / "image.png"}: cannot be written')
     if not cv2.imwrite(str(d / 'labels.png'), scene.mask):
         raise ValueError(f'{d / "labels.png"}: cannot be written')
+    surface = getattr(scene, 'side_surface', None)
+    if surface is not None and not cv2.imwrite(str(d / 'side_surface.png'), surface):
+        raise ValueError(f'{d / "side_surface.png"}: cannot be written')
     (d / 'truth.json').write_text(json.dumps(scene.truth_dict(), indent=1, sort_keys=True))
     return d
 

@@ -18,7 +18,9 @@ __all__ = ['markdown_report', 'json_report', 'contact_sheet', 'pick_frames', 'LA
 LABEL_COLOURS = np.array([[40, 40, 40], [0, 200, 0], [0, 200, 255], [255, 80, 0],
                           [0, 0, 255], [255, 255, 0]], np.uint8)
 
-_VARIANT_TITLE = {'path': 'path', 'path_strict': 'path, strict variant', 'side': 'side'}
+_VARIANT_TITLE = {'path': 'path', 'path_strict': 'path, strict variant',
+                  'side': 'side (fence material: posts, rails, ropes)',
+                  'side_surface': 'side (fence surfaces, see-through parts included)'}
 
 
 def _fmt(v: float, digits: int = 3) -> str:
@@ -56,7 +58,7 @@ def markdown_report(result: EvalResult, command: str | None = None) -> str:
                   'mean error | dataset F1 | mean F1 | n undef. | ms/frame (median) |',
                   '|---|---|---|---|---|---|---|---|---|---|']
         for row in result.rows:
-            if cs == 'side' and row == BASELINE_ROWS[2]:
+            if cs.startswith('side') and row == BASELINE_ROWS[2]:
                 continue  # the trapezoid is a path prior only
             s = result.summaries[(row, cs)]
             ms = [f['ms'][row] for f in result.frames if row in f['ms']]

@@ -10,7 +10,9 @@ mask; the method resizes the image to its processing size itself.
 
 Class sets (label ids of ``design.md`` in the prediction): ``path`` = {1, 2} against the
 data set's path truth; ``path_strict`` = {1, 2} against the strict truth (ycor label 1);
-``side`` = {3, 4} where the truth has sides (generated data).
+``side`` = {3, 4} where the truth has sides (generated data: fence material);
+``side_surface`` = {3, 4} against the fence surfaces (generated data: the vertical side
+planes, see-through parts included).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ __all__ = ['evaluate', 'EvalResult', 'slope_report', 'BASELINE_ROWS', 'CLASS_IDS
            'SLOPE_BINS_DEG']
 
 #: Predicted label ids of each class set.
-CLASS_IDS = {'path': (1, 2), 'path_strict': (1, 2), 'side': (3, 4)}
+CLASS_IDS = {'path': (1, 2), 'path_strict': (1, 2), 'side': (3, 4), 'side_surface': (3, 4)}
 #: Names of the baseline rows, in table order.
 BASELINE_ROWS = ('average mask (in-sample)', 'average mask (leave-one-out)',
                  'bottom trapezoid')
@@ -82,6 +84,8 @@ class EvalResult:
 def _class_truth(truth: Truth, class_set: str) -> np.ndarray:
     if class_set == 'side':
         return truth.side
+    if class_set == 'side_surface':
+        return truth.side_surface
     return truth.path_variant(class_set == 'path_strict')
 
 
@@ -136,8 +140,8 @@ def _score_frame(i: int) -> dict:
         rows[BASELINE_ROWS[0]][cs] = confusion(st['mask_cache'][key], t, truth.ignore)
         loo, loo_tau[cs] = base.leave_one_out(t, truth.ignore)
         rows[BASELINE_ROWS[1]][cs] = confusion(loo, t, truth.ignore)
-        rows[BASELINE_ROWS[2]][cs] = confusion(trap if cs != 'side' else np.zeros_like(t),
-                                               t, truth.ignore)
+        rows[BASELINE_ROWS[2]][cs] = confusion(trap if cs.startswith('path')
+                                               else np.zeros_like(t), t, truth.ignore)
     scores.update(rows)
     return {'id': frame.id, 'shape': list(shape), 'scores': scores,
             'slope_true': truth.slope_rad, 'slope_pred': slope_pred,
@@ -175,6 +179,8 @@ def evaluate(dataset: Dataset, methods: Mapping[str, MethodFn], *, jobs: int = 1
         raise ValueError(f'no path variant to score among {list(variants)}')
     if dataset.has_side:
         class_sets.append('side')
+    if dataset.has_side_surface:
+        class_sets.append('side_surface')
     # pass 1: the average masks (truths only)
     accs = {cs: AverageAccumulator() for cs in class_sets}
     for f in dataset.frames:
