@@ -26,8 +26,9 @@ def register(subparsers, name: str, summary: str) -> None:
                    help='image sizes to measure (default both)')
     p.add_argument('--trial-seconds', type=float, default=12.0,
                    help='duration of each rate trial, s (default 12)')
-    p.add_argument('--probe-hz', type=float, default=30.0,
-                   help='input rate of the capacity / latency trial (default 30)')
+    p.add_argument('--probe-hz', type=float, default=60.0,
+                   help='input rate of the capacity trial, above what the node can keep '
+                   '(default 60)')
     p.add_argument('--memory-minutes', type=float, default=10.0,
                    help='duration of the 30 Hz memory run at 640x480, minutes '
                    '(default 10; 0 = skip)')
@@ -43,8 +44,6 @@ def _ms(value: float) -> str:
 
 def run(args) -> int:
     """Run the benchmark; print the figures and write the JSON."""
-    import numpy as np
-
     from bendpath_ros.replay import bench
 
     out = Path(args.out)
@@ -58,48 +57,8 @@ def run(args) -> int:
         print(f'[{time.monotonic() - started:6.1f} s] {text}', flush=True)
 
     for label in args.sizes:
-        width, height = SIZES[label]
-        bag = out / f'frames_{label}'
-        say(f'{label}: rendering {args.frames} synthetic frames')
-        bench.make_frames_bag(bag, width, height, args.frames)
-        base = bench.baseline_ms(bag, perceive_cpus)
-        base_median = float(np.median(base))
-        say(f'{label}: baseline understand() alone on CPU {sorted(perceive_cpus)}: '
-            f'median {base_median:.1f} ms/frame (-> {1e3 / base_median:.1f} Hz)')
-        probe = bench.trial(bag, out / f'logs_{label}_probe', args.domain_id, (width, height),
-                            args.probe_hz, args.trial_seconds, perceive_cpus, own_cpus)
-        say(f'{label}: {args.probe_hz:g} Hz in: processed {probe.processed_hz:.1f} Hz, '
-            f'dropped {probe.dropped}/{probe.published}{_breakdown(probe)}, latency median '
-            f'{_ms(probe.latency(50))} ms, p95 {_ms(probe.latency(95))} ms')
-        kept_hz = max(0.5, round(0.9 * probe.processed_hz, 1))
-        steady_trials = []
-        for _ in range(3):
-            steady = bench.trial(bag, out / f'logs_{label}_steady', args.domain_id,
-                                 (width, height), kept_hz, args.trial_seconds,
-                                 perceive_cpus, own_cpus)
-            steady_trials.append(steady)
-            say(f'{label}: {kept_hz:g} Hz in: processed {steady.processed_hz:.1f} Hz, '
-                f'dropped {steady.dropped}/{steady.published}{_breakdown(steady)}, latency median '
-                f'{_ms(steady.latency(50))} ms, p95 {_ms(steady.latency(95))} ms, lag '
-                f'growth {_ms(steady.lag_growth_ms)} ms over the trial')
-            if steady.drop_fraction <= 0.01:
-                break
-            kept_hz = max(0.5, round(0.85 * kept_hz, 1))
-        offline = bench.bag_process_throughput(bag, out / f'processed_{label}',
-                                               perceive_cpus)
-        fps = offline.frames / offline.wall_s
-        say(f'{label}: bag process {fps:.1f} frames/s = x{offline.realtime_factor:.2f} '
-            f'real time of the 30 Hz bag (baseline understand() alone: '
-            f'{1e3 / base_median:.1f} frames/s)')
-        results['sizes'][label] = {
-            'baseline_understand_ms_median': base_median,
-            'baseline_understand_hz': 1e3 / base_median,
-            'probe': _trial_json(probe),
-            'steady': [_trial_json(t) for t in steady_trials],
-            'sustained_hz': steady.input_hz if steady.drop_fraction <= 0.01 else None,
-            'bag_process_fps': fps,
-            'bag_process_realtime_factor': offline.realtime_factor,
-        }
+        results['sizes'][label] = _measure_size(args, label, out, perceive_cpus, own_cpus,
+                                                say)
     if args.memory_minutes > 0:
         label = '640x480'
         bag = out / f'frames_{label}'
@@ -126,6 +85,66 @@ def run(args) -> int:
     path.write_text(json.dumps(results, indent=2))
     say(f'wrote {path}')
     return 0
+
+
+def _measure_size(args, label, out, perceive_cpus, own_cpus, say) -> dict:
+    """Measure one image size (see :mod:`bendpath_ros.replay.bench`); return its JSON."""
+    import numpy as np
+
+    from bendpath_ros.replay import bench
+
+    width, height = SIZES[label]
+    bag = out / f'frames_{label}'
+    say(f'{label}: rendering {args.frames} synthetic frames')
+    bench.make_frames_bag(bag, width, height, args.frames)
+    base = bench.baseline_ms(bag, perceive_cpus)
+    base_median = float(np.median(base))
+    say(f'{label}: baseline understand() alone on CPU {sorted(perceive_cpus)}: '
+        f'median {base_median:.1f} ms/frame (-> {1e3 / base_median:.1f} Hz)')
+    def run_trial(name, hz, qos='reliable'):
+        result = bench.trial(bag, out / f'logs_{label}_{name}', args.domain_id,
+                             (width, height), hz, args.trial_seconds, perceive_cpus,
+                             own_cpus, qos=qos)
+        say(f'{label}: {hz:g} Hz in, {qos} input QoS: processed '
+            f'{result.processed_hz:.1f} Hz, dropped {result.dropped}/{result.published}'
+            f'{_breakdown(result)}, latency median {_ms(result.latency(50))} ms, p95 '
+            f'{_ms(result.latency(95))} ms, lag growth {_ms(result.lag_growth_ms)} ms')
+        return result
+    probe = run_trial('capacity', args.probe_hz)
+    at30 = run_trial('30hz', 30.0)
+    lossy = run_trial('30hz_best_effort', 30.0, qos='best_effort')
+    kept_hz = max(0.5, round(0.9 * probe.processed_hz, 1))
+    steady_trials = []
+    for k in range(3):
+        steady = run_trial(f'sustained{k}', kept_hz)
+        steady_trials.append(steady)
+        if steady.drop_fraction <= 0.01:
+            break
+        kept_hz = max(0.5, round(0.85 * kept_hz, 1))
+    sustained = steady.input_hz if steady.drop_fraction <= 0.01 else None
+    bound = 'at least ' if probe.processed_hz >= 0.97 * args.probe_hz else ''
+    say(f'{label}: capacity {bound}{probe.processed_hz:.1f} Hz at {args.probe_hz:g} Hz in; '
+        + (f'sustained {sustained:g} Hz with {steady.dropped} dropped and lag growth '
+           f'{_ms(steady.lag_growth_ms)} ms' if sustained else
+           'no rate tried kept the drops under 1 %'))
+    offline = bench.bag_process_throughput(bag, out / f'processed_{label}',
+                                           perceive_cpus)
+    fps = offline.frames / offline.wall_s
+    say(f'{label}: bag process {fps:.1f} frames/s = x{offline.realtime_factor:.2f} '
+        f'real time of the 30 Hz bag (baseline understand() alone: '
+        f'{1e3 / base_median:.1f} frames/s)')
+    return {
+        'baseline_understand_ms_median': base_median,
+        'baseline_understand_hz': 1e3 / base_median,
+        'capacity': _trial_json(probe),
+        'capacity_is_lower_bound': bool(bound),
+        'at_30hz': _trial_json(at30),
+        'at_30hz_best_effort': _trial_json(lossy),
+        'sustained_trials': [_trial_json(t) for t in steady_trials],
+        'sustained_hz': sustained,
+        'bag_process_fps': fps,
+        'bag_process_realtime_factor': offline.realtime_factor,
+    }
 
 
 def _trial_json(trial) -> dict:

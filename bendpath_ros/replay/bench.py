@@ -5,15 +5,17 @@ Every figure is measured in one run against a baseline of the same run:
 - **baseline**: :func:`bendpath_ros.core.pipeline.understand` alone, in this process,
   pinned to the same core as ``perceive``, on the same frames (median ms per frame ->
   the rate the bare pipeline could sustain);
-- **capacity** at each image size: frames published at ``probe_hz`` (30 Hz: faster than
+- **capacity** at each image size: frames published at ``probe_hz`` (60 Hz: faster than
   the pipeline) for ``trial_s``; the processed rate is what ``perceive`` keeps on one core
-  (it drops the stale frames by design);
+  (it drops the stale frames by design).  The trials subscribe with reliable QoS so that
+  nothing is lost before the node; one 30 Hz trial with the best-effort camera default
+  shows what the transport itself loses;
 - **sustained rate, no growing lag**: trials at 90 % of that capacity, then 15 % lower
   each time (at most ``3`` trials) until at most 1 % of the frames are dropped; reported
   with the dropped frames and the growth of the latency image -> ``cmd_vel_advice`` over
   the trial (median of the last third minus median of the first third, and the
   least-squares trend in ms per minute; about 0 = no growing lag);
-- **latency and drops at 30 Hz** (640x480);
+- **latency and drops at 30 Hz** at each size;
 - **memory**: resident set (VmRSS) of each node sampled every 10 s during a long 30 Hz
   run (default 10 minutes);
 - **bag process**: frames per second and the factor relative to real time on a 30 Hz bag,
@@ -162,12 +164,19 @@ def analyse(run, size, input_hz: float, duration_s: float) -> TrialResult:
 
 
 def trial(bag_path: Path, work_dir: Path, domain_id: int, size, input_hz: float,
-          duration_s: float, perceive_cpus, own_cpus, progress=None) -> TrialResult:
-    """Run the nodes with the bag looped at ``input_hz`` for ``duration_s``."""
+          duration_s: float, perceive_cpus, own_cpus, qos: str = 'reliable',
+          progress=None) -> TrialResult:
+    """Run the nodes with the bag looped at ``input_hz`` for ``duration_s``.
+
+    ``qos`` is perceive's ``qos_reliability``: ``reliable`` measures what the node keeps
+    up with (nothing is lost before it), ``best_effort`` (the camera default) adds what
+    the transport loses.
+    """
     saved = os.sched_getaffinity(0)
     _affinity(own_cpus)
     try:
         run = run_live(bag_path, work_dir, domain_id, advise_params={'twist_stamped': True},
+                       perceive_params={'qos_reliability': qos},
                        record_topics=BENCH_TOPICS, perceive_cpus=perceive_cpus,
                        loop_rate_hz=input_hz, loop_duration_s=duration_s, settle_s=1.0,
                        progress=progress)
