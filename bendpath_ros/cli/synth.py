@@ -21,7 +21,9 @@ bend and/or a slope ahead) and write them in the layout that 'bendpath eval' rea
   DIR/<id>/image.png           the image (8-bit BGR)
   DIR/<id>/labels.png          the true label mask, 8-bit grey, design.md ids: 1 near flat
                                planks, 2 sloped / bending planks, 3 left fence, 4 right
-                               fence, 5 sky, 0 the rest
+                               fence (posts, rails, ropes), 5 sky / canopy, 0 the rest
+  DIR/<id>/side_surface.png    3 / 4 on the fence surfaces (ground to top rail), the
+                               grass seen through the fence included
   DIR/<id>/truth.json          slope_rad (true gradient ahead relative to the robot's
                                surface, positive uphill), surface_slopes, focal_px,
                                principal_point, vp_path / vp_ahead (homogeneous pixels),
