@@ -164,21 +164,22 @@ def prepare_grey(image: np.ndarray) -> np.ndarray:
     if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] not in (3, 4)):
         raise ValueError(f'expected an HxW, HxWx1, HxWx3 or HxWx4 image, got shape '
                          f'{img.shape}')
+    if img.size == 0:
+        return np.zeros(img.shape[:2], np.uint8)
     if img.dtype == np.bool_:
         img = img.astype(np.uint8) * 255
-    if img.dtype != np.uint8:
-        if img.size == 0:
-            img = img.astype(np.uint8)
-        else:
-            f = np.nan_to_num(img.astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
-            lo, hi = float(f.min()), float(f.max())
-            scale = 255.0 / (hi - lo) if hi > lo else 0.0
-            img = ((f - lo) * scale).astype(np.uint8)
-    if img.ndim == 3 and img.size:
+    elif img.dtype not in (np.uint8, np.uint16, np.float32):
+        img = img.astype(np.float32)
+    if img.dtype == np.float32 and not np.all(np.isfinite(img)):
+        img = np.nan_to_num(img, nan=0.0, posinf=0.0, neginf=0.0)
+    # colour to grey first (cvtColor handles 8U, 16U and 32F), then stretch to 8 bits
+    if img.ndim == 3:
         code = cv2.COLOR_BGR2GRAY if img.shape[2] == 3 else cv2.COLOR_BGRA2GRAY
         img = cv2.cvtColor(np.ascontiguousarray(img), code)
-    elif img.ndim == 3:
-        img = img[:, :, 0]
+    if img.dtype != np.uint8:
+        lo, hi, _, _ = cv2.minMaxLoc(img)
+        scale = 255.0 / (hi - lo) if hi > lo else 0.0
+        img = cv2.convertScaleAbs(img, alpha=scale, beta=-lo * scale)
     return np.ascontiguousarray(img)
 
 

@@ -30,6 +30,11 @@ intrinsics-free estimator built from well-known pieces:
    weights ``length / |m - v|^2`` so the residual is the sine of the angle), a few times;
    a point with too few inliers is re-completed from the other two.
 
+A 1-D search over the focal length (principal point at the centre) was considered and
+measured: handing the estimator the true focal length (+-5 %) instead changes yud-dev
+AA@3/5/10 by less than 0.01, so the focal length is not what limits accuracy here; the
+precision of the segments is (hence the sub-pixel re-fit in :mod:`.lines`).
+
 Roles: VP3 is the point whose direction (with the estimated focal length) is closest to
 the image vertical, MVP the one of the other two closest to the image centre (with the
 principal point at the centre this is the same as the smallest angle to the optical
