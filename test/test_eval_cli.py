@@ -138,3 +138,20 @@ def test_eval_cli_strict_variant_on_ycor_layout(tmp_path):
     js = json.loads((out / 'eval.json').read_text())
     assert js['class_sets'] == ['path_strict']
     assert '## path, strict variant' in (out / 'eval.md').read_text()
+
+
+def test_synth_sequence_and_bad_arguments(tmp_path, capsys):
+    out = tmp_path / 'seq'
+    assert main(['synth', '--out', str(out), '--frames', '6', '--seed', '2', '--sequence',
+                 '--width', '160', '--height', '120']) == 0
+    manifest = json.loads((out / 'synth.json').read_text())
+    assert manifest['mode'] == 'sequence' and len(manifest['frames']) == 6
+    names = [json.loads((out / f / 'truth.json').read_text())['name']
+             for f in manifest['frames']]
+    slopes = [json.loads((out / f / 'truth.json').read_text())['slope_rad']
+              for f in manifest['frames']]
+    for name, slope in zip(names, slopes, strict=True):
+        assert np.sign(slope) == {'up': 1, 'down': -1}.get(name, 0)
+    assert 'up' in names and 'down' in names
+    assert main(['synth', '--out', str(out), '--frames', '0']) == 2
+    assert '--frames' in capsys.readouterr().err
