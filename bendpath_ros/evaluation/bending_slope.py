@@ -1,0 +1,87 @@
+"""Slope accuracy of the bending method on generated scenes, both G estimators side by side.
+
+Run ``python -m bendpath_ros.evaluation.bending_slope [--frames N] [--seed S]``.  Scenes are
+``random_spec(seed + i)`` (the frames of ``bendpath synth --seed S``); each is understood
+with ``SlopeConfig.method = 'rays'`` (default, exact pinhole geometry) and ``'eq33'``
+(the paper's Eq. 33), and the table gives, per range of the true |slope|: frames, Table 3
+motion right (``motion_for_slope`` with the configured dead band), sign right (frames
+with |true slope| > 3 deg; an estimate inside the dead band counts as no sign) and the
+median absolute error in degrees.  A second table splits the sign accuracy by scene kind
+(fence style, kerb boards, bend).
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+
+import numpy as np
+
+RANGES = ((0.0, 1.0), (1.0, 3.0), (3.0, 6.0), (6.0, 9.0), (9.0, 90.0))
+
+
+def main(argv=None) -> int:
+    """Print the slope tables."""
+    import cv2
+
+    from bendpath_ros.core.pipeline import PipelineConfig, understand
+    from bendpath_ros.core.slope import SlopeConfig, motion_for_slope
+    from bendpath_ros.core.synthetic import random_spec, render_scene
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument('--frames', type=int, default=200)
+    p.add_argument('--seed', type=int, default=7000)
+    args = p.parse_args(argv)
+    cv2.setNumThreads(1)
+    base = PipelineConfig()
+    configs = {m: replace(base, slope=replace(base.slope, method=m)) for m in ('rays', 'eq33')}
+    db = SlopeConfig().dead_band_rad
+    rows = []
+    for i in range(args.frames):
+        sc = render_scene(random_spec(args.seed + i))
+        est = {m: understand(sc.image, 'bending', c).slope_rad for m, c in configs.items()}
+        s = sc.spec
+        rows.append((sc.slope_rad, est, s.fence_style, s.kerb_width_m > 0,
+                     s.bend_curvature != 0.0))
+    true = np.rad2deg([r[0] for r in rows])
+    print(f'{args.frames} generated frames (random_spec({args.seed} + i)), dead band '
+          f'{np.rad2deg(db):.1f} deg')
+    print('| G estimator | abs. true slope (deg) | n | Table 3 motion right | sign right '
+          '(|true| > 3) | median abs error (deg) |')
+    print('|---|---|---|---|---|---|')
+    for m in configs:
+        est = np.array([np.nan if r[1][m] is None else r[1][m] for r in rows])
+        e_deg = np.rad2deg(est)
+        mot_ok = np.array([motion_for_slope(e, db) == motion_for_slope(t, db)
+                           for e, t in zip(est, np.deg2rad(true), strict=True)])
+        sign_ok = np.sign(np.where(np.abs(est) > db, est, 0.0)) == np.sign(true)
+        for lo, hi in RANGES + ((3.0, 90.0),):
+            sel = (np.abs(true) >= lo) & (np.abs(true) < hi)
+            if not sel.any():
+                continue
+            sg = f'{sign_ok[sel].mean():.3f}' if lo >= 3.0 else '-'
+            label = f'{lo:g}-{hi:g}' if hi < 90 else f'>= {lo:g}'
+            if (lo, hi) == (3.0, 90.0):
+                label = 'all > 3'
+            print(f'| {m} | {label} | {sel.sum()} | {mot_ok[sel].mean():.3f} | {sg} | '
+                  f'{np.nanmedian(np.abs(e_deg[sel] - true[sel])):.2f} |')
+    print()
+    print('| scene kind (rays) | n with abs. true > 3 deg | sign right |')
+    print('|---|---|---|')
+    est = np.array([np.nan if r[1]['rays'] is None else r[1]['rays'] for r in rows])
+    sign_ok = np.sign(np.where(np.abs(est) > db, est, 0.0)) == np.sign(true)
+    big = np.abs(true) > 3.0
+    for fence in ('rails', 'rope'):
+        for kerb in (True, False):
+            for bend in (False, True):
+                sel = big & np.array([r[2] == fence and r[3] == kerb and r[4] == bend
+                                      for r in rows])
+                if sel.any():
+                    print(f'| {fence}, {"kerb" if kerb else "no kerb"}, '
+                          f'{"bend" if bend else "straight"} | {sel.sum()} | '
+                          f'{sign_ok[sel].mean():.3f} |')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
