@@ -1,6 +1,6 @@
 """``bendpath bag play``: real rclpy publication of a bag, only after a subscriber matched.
 
-The player runs as its own process (ROS_DOMAIN_ID 62, loopback only); the subscriber is
+The player runs as its own process (ROS_DOMAIN_ID 68, loopback only); the subscriber is
 created only after the player said it is waiting, so a player that did not wait would
 lose the first frames.
 """
@@ -23,7 +23,7 @@ from sensor_msgs.msg import CompressedImage, Image
 from bendpath_ros.bags.make import SourceFrame, make_bag, stamp_ns
 from bendpath_ros.messages.image_codec import decode_compressed, image_msg_to_bgr
 
-DOMAIN_ID = 62
+DOMAIN_ID = 68
 START = 1_600_000_000 * 10**9
 
 
