@@ -182,7 +182,7 @@ def _caption(record, t0: int) -> list[str]:
     t = (record.stamp_ns - t0) * 1e-9
 
     def deg(value: float) -> str:
-        return f'{math.degrees(value):+.1f}' if math.isfinite(value) else 'none'
+        return f'{math.degrees(value):+.1f} deg' if math.isfinite(value) else 'no slope'
     return [f'#{record.index}  t={t:.1f} s  {record.segment}',
-            f'true {deg(record.true_slope)} deg  {record.true_motion or "?"}',
-            f'est  {deg(record.slope)} deg  -> {record.motion or "?"}']
+            f'true {deg(record.true_slope)}  {record.true_motion or "unknown"}',
+            f'est  {deg(record.slope)}  -> {record.motion or "no advice"}']
