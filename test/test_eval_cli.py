@@ -1,6 +1,7 @@
 """``bendpath synth`` + ``bendpath eval`` end to end on a tiny generated data set."""
 
 import json
+import shutil
 
 import cv2
 import numpy as np
@@ -155,3 +156,17 @@ def test_synth_sequence_and_bad_arguments(tmp_path, capsys):
     assert 'up' in names and 'down' in names
     assert main(['synth', '--out', str(out), '--frames', '0']) == 2
     assert '--frames' in capsys.readouterr().err
+
+
+def test_unreadable_frame_is_reported_by_name(synth_dir, tmp_path):
+    data = tmp_path / 'copy'
+    shutil.copytree(synth_dir, data)
+    (data / 'f000002' / 'image.png').write_bytes(b'not a png')
+    args = build_parser(only='eval').parse_args(['eval', str(data), '--out',
+                                                 str(tmp_path / 'ev'), '--quiet'])
+    empty = {'empty': lambda image: np.zeros(image.shape[:2], np.uint8)}
+    assert eval_cli.run(args, methods=empty) == 2
+    with pytest.raises(ValueError, match='f000002'):
+        evaluate(open_dataset(data), empty)
+    with pytest.raises(ValueError, match='baseline'):
+        evaluate(open_dataset(synth_dir), {'bottom trapezoid': empty['empty']})

@@ -97,7 +97,12 @@ def run(args: argparse.Namespace, methods=None) -> int:
         if not args.quiet and (done == total or done % 50 == 0):
             print(f'  {done}/{total} frames', file=sys.stderr)
 
-    result = evaluate(dataset, methods, jobs=args.jobs, variants=variants, progress=progress)
+    try:
+        result = evaluate(dataset, methods, jobs=args.jobs, variants=variants,
+                          progress=progress)
+    except ValueError as exc:
+        print(f'bendpath eval: {exc}', file=sys.stderr)
+        return 2
     command = _command_of(args)
     paths = write_reports(result, Path(args.out), methods, command)
     if not args.quiet:

@@ -167,11 +167,26 @@ def evaluate(dataset: Dataset, methods: Mapping[str, MethodFn], *, jobs: int = 1
     Returns
     -------
     EvalResult
+
+    Raises
+    ------
+    ValueError
+        For an empty data set, bad arguments, or a frame whose image or truth cannot be
+        read (the message names the file).
+
+    Notes
+    -----
+    A method's mask of another size than the truth is resized (nearest) to the truth; a
+    method that raises on a frame is scored as an all-0 mask there and the error recorded.
     """
     if not dataset.frames:
         raise ValueError(f'{dataset.root}: no frames to evaluate')
     if jobs < 1:
         raise ValueError(f'jobs must be >= 1, got {jobs}')
+    clash = set(methods) & set(BASELINE_ROWS)
+    if clash or not methods:
+        raise ValueError(f'method names must be given and differ from the baseline rows '
+                         f'{BASELINE_ROWS}; got {list(methods)}')
     t_start = time.perf_counter()
     class_sets = [v for v in variants if v == 'path' or (v == 'path_strict'
                                                           and dataset.has_strict)]
