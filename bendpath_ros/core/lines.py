@@ -39,7 +39,13 @@ class LineConfig:
     resizing before it when more is needed; LSD always subsamples by at least 0.8, its
     anti-aliasing default), LSD, coordinates back in full resolution, dropping segments
     shorter than ``min_length``, ranking by length (longest first), keeping the
-    ``ceil(lambda_l * N)`` longest (Fig. 8), then the hard cap ``max_segments``.
+    ``ceil(lambda_l * N)`` longest (Fig. 8), the hard cap ``max_segments``, and the
+    sub-pixel re-fit of the ``refine_segments`` longest on the full-resolution image
+    (only when the image was reduced; :func:`refine_segments`).
+
+    Measured on yud-dev (``bendpath eval-vp --max-side S``, 51 images, AA@5 of the
+    vanishing points / median CPU ms of lines + VPs, loaded machine): 192 -> 0.74 / 9,
+    256 -> 0.78 / 10, 320 -> 0.79 / 13, 480 -> 0.78 / 21; without the re-fit 256 -> 0.74.
     """
 
     lambda_l: float = field(default=1.0, metadata={
@@ -61,7 +67,6 @@ class LineConfig:
         'description': 'smallest Gaussian subsampling factor LSD applies itself (OpenCV '
                        'default 0.8); larger reductions are done by INTER_AREA first',
         'range': (0.1, 1.0)})
-
     lsd_quant: float = field(default=4.0, metadata={
         'description': 'LSD gradient quantisation bound; larger ignores weak gradients and '
                        'runs faster (OpenCV default 2.0)',
@@ -91,6 +96,10 @@ class LineConfig:
             raise ValueError(f'min_length must be >= 0, got {self.min_length}')
         if not 0.1 <= float(self.lsd_scale) <= 1.0:
             raise ValueError(f'lsd_scale must be in [0.1, 1], got {self.lsd_scale}')
+        if float(self.lsd_quant) <= 0.0 or int(self.refine_segments) < 0:
+            raise ValueError('lsd_quant must be > 0 and refine_segments >= 0')
+        if int(self.refine_samples) < 4 or float(self.refine_window) <= 0.0:
+            raise ValueError('refine_samples must be >= 4 and refine_window > 0')
 
 
 # --------------------------------------------------------------------------- detection
