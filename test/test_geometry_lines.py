@@ -105,8 +105,10 @@ def test_lambda_l_keeps_longest_fraction_and_cap():
     assert len(lines_mod.filter_segments(seg, LineConfig(lambda_l=1.0, min_length=0))) == 101
     assert len(lines_mod.filter_segments(seg, LineConfig(max_segments=7, min_length=0))) == 7
     assert detect_segments(_square_image(), LineConfig(lambda_l=0.0)).shape == (0, 4)
-    with pytest.raises(ValueError):
-        LineConfig(lambda_l=1.5)
+    for bad in ({'lambda_l': 1.5}, {'lsd_quant': 0.0}, {'max_side': 8}, {'refine_samples': 2},
+                {'lsd_scale': 0.0}, {'max_segments': -1}):
+        with pytest.raises(ValueError):
+            LineConfig(**bad)
 
 
 def test_segment_geometry():
