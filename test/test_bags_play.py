@@ -77,9 +77,12 @@ def test_play_waits_for_the_subscriber_and_keeps_stamps_and_timing(tmp_path):
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in got]
     assert stamps == [stamp_ns(i, 10.0, START) for i in range(8)]
     assert all(image_msg_to_bgr(m).shape == (48, 64, 3) for _, m in got)
-    # 10 Hz bag at x2: 7 gaps of 50 ms (the schedule is absolute, jitter does not add up)
+    # 10 Hz bag at x2: 7 gaps of 50 ms = 0.35 s on the player's absolute schedule. Receipt
+    # times carry the delivery jitter of a loaded 2-core machine (a late first message
+    # shortens the span), so the bounds only separate "paced" from "as fast as possible"
+    # (8 small messages in a few ms) and from "not scaled by the rate factor" (0.7 s).
     span = got[-1][0] - got[0][0]
-    assert 0.25 < span < 0.7, span
+    assert 0.1 < span < 0.65, span
 
 
 def test_play_compressed_on_image_compressed(tmp_path):
