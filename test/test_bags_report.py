@@ -13,6 +13,7 @@ from bendpath_ros.replay.report import (
     MOTION_COLOURS,
     FrameRecord,
     contact_sheet,
+    format_summary,
     mark_clear,
     slope_plot,
     summarize,
@@ -101,3 +102,19 @@ def test_restamp_rewrites_only_the_header_stamp(encapsulation):
     new = restamp(raw, 1_797_000_000_123_456_789)
     assert cdr_header_stamp_ns(new) == 1_797_000_000_123_456_789
     assert new[:4] == raw[:4] and new[12:] == raw[12:] and len(new) == len(raw)
+
+
+def test_summary_text_uses_the_node_counters():
+    records = drive([0.0] * 4, ['maintain'] * 4)
+    for record in records[:3]:
+        record.processed, record.motion, record.latency_ms = True, 'maintain', 5.0
+    summary = summarize(records, published=5)
+    counters = {'frames_received': 4, 'frames_processed': 4, 'frames_dropped': 0,
+                'frames_malformed': 0}
+    text = format_summary(summary, 'run', counters)
+    assert 'frames in 5, processed 4, dropped 1 (stale, skipped by perceive: 0; lost ' \
+        'before perceive: 1; malformed: 0)' in text
+    assert 'outputs recorded for 3 of the 4 processed frames' in text
+    assert 'median 5.0 ms' in text
+    plain = format_summary(summary, 'run')
+    assert 'frames in 5, processed 3, dropped 2' in plain

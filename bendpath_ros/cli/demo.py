@@ -131,32 +131,31 @@ def run(args) -> int:
         title=f'bendpath demo: {made.frames} synthetic frames at {made.rate_hz:g} Hz, '
               'live perceive + advise'))
 
-    print()
-    print(report.format_summary(summary, f'live nodes over DDS (ROS_DOMAIN_ID={domain})'))
-    counters = live.perceive_counters
-    if counters:
-        print(f'  perceive counted: received {counters.get("frames_received")}, processed '
-              f'{counters.get("frames_processed")}, dropped as stale '
-              f'{counters.get("frames_dropped")}, malformed {counters.get("frames_malformed")}'
-              f'; lost in transport {live.lost_in_transport}')
+    lines: list[str] = []
+    say = lines.append
+    say(report.format_summary(summary, f'live nodes over DDS (ROS_DOMAIN_ID={domain})',
+                              live.perceive_counters))
     rss = ', '.join(f'{n} {v[0] / 1024:.0f} MiB' for n, v in live.rss_kib.items() if v)
-    print(f'  resident memory at the end: {rss}')
-    print(f'  bag process vs live on the {len(both)} frames both processed: same motion '
-          f'{same_motion}/{len(both)}, same evidence (slope or none) {same_nan}/{len(both)}'
-          + (f', max |slope difference| {max(diffs):.2e} rad' if diffs else ''))
+    say(f'  resident memory at the end: {rss}')
+    say(f'  bag process vs live on the {len(both)} frames both processed: same motion '
+        f'{same_motion}/{len(both)}, same evidence (slope or none) {same_nan}/{len(both)}'
+        + (f', max |slope difference| {max(diffs):.2e} rad' if diffs else ''))
     reasons = _failsafe_reasons(offline.csv)
     if reasons:
-        print(f'  advisor in fail-safe (brakes to its safe speed) on {sum(reasons.values())}/'
-              f'{offline.frames} frames (bag process): '
-              + ', '.join(f'{why} {n}' for why, n in reasons.most_common()))
-    print('  node exit status after SIGINT: '
-          + ', '.join(f'{n} {c}' for n, c in live.returncodes.items()))
-    print(f'  wrote {sheet_path if tiles else "(no overlay received: no contact sheet)"}, '
-          f'{plot_path}')
-    print(f'  per-frame table: {out / "live_frames.csv"}')
-    print(f'  bags: {made.bag} (input), {out / "recorded"} (live), '
-          f'{out / "processed"} (offline) -- open them in Foxglove')
-    print(f'  total {time.monotonic() - started:.1f} s')
+        say(f'  advisor in fail-safe (brakes to its safe speed) on {sum(reasons.values())}/'
+            f'{offline.frames} frames (bag process): '
+            + ', '.join(f'{why} {n}' for why, n in reasons.most_common()))
+    say('  node exit status after SIGINT: '
+        + ', '.join(f'{n} {c}' for n, c in live.returncodes.items()))
+    say(f'  wrote {sheet_path if tiles else "(no overlay received: no contact sheet)"}, '
+        f'{plot_path}')
+    say(f'  per-frame table: {out / "live_frames.csv"}')
+    say(f'  bags: {made.bag} (input), {out / "recorded"} (live), '
+        f'{out / "processed"} (offline) -- open them in Foxglove')
+    say(f'  report: {out / "report.txt"}; total {time.monotonic() - started:.1f} s')
+    text = '\n'.join(lines) + '\n'
+    (out / 'report.txt').write_text(text)
+    print('\n' + text, end='')
     return 0 if summary.processed > 0 else 1
 
 

@@ -273,6 +273,14 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
         # counters as of after the last frame: perceive's next diagnostics (1 Hz default)
         wait_for(lambda: _diagnostics_after(recorder.snapshot(), last_slope), timeout=5.0,
                  period=0.1)
+
+        def all_outputs_in() -> bool:
+            # a reliable sample held back by a retransmission can arrive late
+            received = recorder.snapshot()
+            done = perceive_counters(received).get('frames_processed')
+            return done is not None and \
+                sum(m.topic == slope_topic for m in received) >= done
+        wait_for(all_outputs_in, timeout=10.0, period=0.1)
         run.received = recorder.snapshot()
         run.types = dict(recorder.types)
         run.perceive_counters = perceive_counters(run.received)

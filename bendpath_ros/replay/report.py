@@ -210,11 +210,29 @@ def _fmt_ms(value: float) -> str:
     return f'{value:.1f} ms' if math.isfinite(value) else 'n/a (no stamped advice)'
 
 
-def format_summary(summary: Summary, title: str) -> str:
-    """Return the terminal report of a run."""
-    lines = [title,
-             f'  frames in {summary.frames_in}, processed {summary.processed}, '
-             f'dropped {summary.dropped}']
+def format_summary(summary: Summary, title: str, counters: dict | None = None) -> str:
+    """Return the terminal report of a run.
+
+    ``counters`` are perceive's own diagnostics counters (``frames_received`` ...): with
+    them "processed" and "dropped" are the node's numbers, and frames whose outputs did
+    not reach the recorder are reported separately.
+    """
+    counters = counters or {}
+    if 'frames_processed' in counters and 'frames_received' in counters:
+        node_processed = counters['frames_processed']
+        lost = summary.frames_in - counters['frames_received']
+        lines = [title,
+                 f'  frames in {summary.frames_in}, processed {node_processed}, dropped '
+                 f'{summary.frames_in - node_processed} (stale, skipped by perceive: '
+                 f'{counters.get("frames_dropped", 0)}; lost before perceive: {lost}; '
+                 f'malformed: {counters.get("frames_malformed", 0)})']
+        if summary.processed != node_processed:
+            lines.append(f'  outputs recorded for {summary.processed} of the '
+                         f'{node_processed} processed frames')
+    else:
+        lines = [title,
+                 f'  frames in {summary.frames_in}, processed {summary.processed}, '
+                 f'dropped {summary.dropped}']
     if summary.latency_ms:
         lines.append(f'  latency image -> cmd_vel_advice: median '
                      f'{_fmt_ms(summary.latency_median)}, p95 {_fmt_ms(summary.latency_p95)}'
