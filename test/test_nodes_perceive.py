@@ -68,6 +68,7 @@ class Rig:
                                                      reliable)
         self.got = {t: collect(self.probe, cls, t) for t, cls in OUT_TOPICS.items()}
         self.diag = collect(self.probe, DiagnosticArray, '/diagnostics')
+        self.published = 0  # messages published on `image`
         self.probe.spin_until(
             lambda: self.pub.get_subscription_count() >= 1
             and self.cpub.get_subscription_count() >= 1
@@ -92,8 +93,16 @@ class Rig:
                 if found is not None and condition(*found):
                     return True
             return False
-        self.probe.spin_until(ok, timeout, what, self.node)
+        try:
+            self.probe.spin_until(ok, timeout, what, self.node)
+        except AssertionError as exc:
+            raise AssertionError(f'{exc}\nlast status: {self.status()}') from None
         return self.status()
+
+    def fresh_status(self):
+        """Return a status produced after everything sent so far was counted."""
+        self.wait_status(lambda *s: True, 'a diagnostics message')
+        return self.wait_status(lambda *s: True, 'a second diagnostics message')
 
     def outputs_of(self, topic: str, sec: int, nanosec: int) -> list:
         """Return the received messages of ``topic`` with this stamp."""
@@ -114,6 +123,7 @@ class Rig:
                 return True
             if time.monotonic() > deadline[0]:
                 pub.publish(msg)
+                self.published += pub is self.pub
                 deadline[0] = time.monotonic() + 1.0
             return False
         self.probe.spin_until(answered, timeout, f'{topic} for stamp {stamp}', self.node)
@@ -226,20 +236,35 @@ def test_malformed_messages_are_skipped_counted_and_warned(rig):
 
 
 def test_stale_frames_are_dropped_and_the_newest_is_processed(rig):
+    def skipped(v):  # replaced in the mailbox, or never reached the callback
+        return int(v['frames_dropped']) + int(v['frames_unseen'])
+
+    def seen(v):
+        return int(v['frames_received']) + int(v['frames_unseen'])
     big = corridor(480, 640, seed=3)
     frames = [image_msg(big, 'bgr8', 4000 + k, 0, 'burst') for k in range(25)]
     assert set_parameters(rig.probe, NODE, {'pipeline.lines.max_side': 640})[0].successful
-    start = int(rig.status()[2]['frames_dropped'])
+    values = rig.fresh_status()[2]
+    skipped_before, seen_before = skipped(values), seen(values)
+    published_before = rig.published
     for msg in frames:  # a 100 Hz camera, faster than the pipeline
         rig.pub.publish(msg)
+        rig.published += 1
         rig.probe.executor.spin_once(timeout_sec=0.01)
     rig.send_until(frames[-1], 'bendpath/mask')
     got = {m.header.stamp.sec for m in rig.got['bendpath/mask']} & set(range(4000, 4025))
     assert 4024 in got
     assert len(got) < 25  # the node did not process the backlog
-    level, message, values = rig.wait_status(
-        lambda lvl, m, v: int(v['frames_dropped']) > start, 'dropped frames counted')
-    assert int(values['frames_processed']) < int(values['frames_received'])
+    # The frames not processed were replaced in the mailbox (frames_dropped) or never
+    # reached the callback (frames_unseen, publication sequence-number gaps).  The count
+    # can miss a frame that DDS neither delivered nor numbered as lost (seen once in ~15
+    # runs), it never counts more than were skipped.
+    resent = rig.published - published_before - len(frames)
+    values = rig.wait_status(
+        lambda lvl, m, v: seen(v) >= seen_before + len(frames) - 1,
+        'the burst counted')[2]
+    values = rig.fresh_status()[2]
+    assert 1 <= skipped(values) - skipped_before <= len(frames) + resent - len(got), values
     assert float(values['input_rate_hz']) >= 0.0
 
 

@@ -119,6 +119,11 @@ class _Stats:
         self.last_confidence = math.nan
         self.last_slope = math.nan
         self.last_problem = ''
+        # Frames the camera published that never reached the callback (the reader's
+        # history was overwritten while the node was busy, or lost in transport), from
+        # gaps of the publication sequence number: exact with one publisher per topic.
+        self.unseen = 0
+        self.last_seq: dict[str, int] = {}
 
 
 class PerceiveNode(Node):
@@ -126,8 +131,8 @@ class PerceiveNode(Node):
 
     def __init__(self) -> None:
         super().__init__('perceive')
-        self._lock = threading.Condition()     # mailbox and counters (held briefly)
-        self._session_lock = threading.Lock()  # session and its config (held per frame)
+        self._lock = threading.Condition()  # mailbox, counters, config updates (brief)
+        self._session_update: dict = {}     # new configs, applied by the worker
         self.stats = _Stats()
         self._params = ParameterBinding(self, parameter_groups(), READ_ONLY,
                                         self._on_params)
@@ -140,10 +145,11 @@ class PerceiveNode(Node):
                          else ReliabilityPolicy.RELIABLE,
                          durability=qos_profile_sensor_data.durability)
         if cfg['node'].subscribe_image:
-            self.create_subscription(Image, 'image', lambda m: self._on_msg('raw', m), qos)
+            self.create_subscription(Image, 'image',
+                                     lambda m, info: self._on_msg('raw', m, info), qos)
         if cfg['node'].subscribe_compressed:
             self.create_subscription(CompressedImage, 'image/compressed',
-                                     lambda m: self._on_msg('compressed', m), qos)
+                                     lambda m, info: self._on_msg('compressed', m, info), qos)
         self._pubs = {
             TOPIC_MASK: self.create_publisher(Image, TOPIC_MASK, 10),
             TOPIC_SURFACES: self.create_publisher(MarkerArray, TOPIC_SURFACES, 10),
@@ -159,11 +165,11 @@ class PerceiveNode(Node):
 
     # -- parameters -------------------------------------------------------------------
     def _on_params(self, changed: dict) -> None:
-        with self._session_lock:
-            if 'pipeline' in changed:
-                self._session.pipeline_config = changed['pipeline']
-            if 'session' in changed:
-                self._session.config = changed['session']
+        # The session belongs to the worker thread: it takes the new configs before its
+        # next frame, so a parameter call never waits for a frame to finish.
+        with self._lock:
+            self._session_update.update(
+                {k: v for k, v in changed.items() if k in ('pipeline', 'session')})
         if 'node' in changed and changed['node'].diagnostics_period != \
                 self._params.configs['node'].diagnostics_period:
             self._diag_timer.cancel()
@@ -172,8 +178,14 @@ class PerceiveNode(Node):
                                                  self._diagnose)
 
     # -- input ------------------------------------------------------------------------
-    def _on_msg(self, kind: str, msg) -> None:
+    def _on_msg(self, kind: str, msg, info=None) -> None:
+        seq = info.get('publication_sequence_number') if isinstance(info, dict) else None
         with self._lock:
+            last = self.stats.last_seq.get(kind)
+            if seq and last and seq > last + 1:
+                self.stats.unseen += seq - last - 1
+            if seq:
+                self.stats.last_seq[kind] = seq
             self.stats.received += 1
             self.stats.window_received += 1
             self.stats.last_receipt = time.monotonic()
@@ -221,8 +233,13 @@ class PerceiveNode(Node):
                                       throttle_duration_sec=self._throttle())
             return
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        with self._session_lock:
-            result = self._session.process(image, stamp)
+        with self._lock:
+            update, self._session_update = self._session_update, {}
+        if 'pipeline' in update:
+            self._session.pipeline_config = update['pipeline']
+        if 'session' in update:
+            self._session.config = update['session']
+        result = self._session.process(image, stamp)
         # The overlay costs most of the message building: draw it only for a subscriber
         # (what image_transport does); the other outputs are always published.
         wanted = self._pubs[TOPIC_OVERLAY].get_subscription_count() > 0
@@ -256,10 +273,11 @@ class PerceiveNode(Node):
                 'processing_ms_max': f'{times[-1]:.1f}' if times else 'nan',
                 'frame_ms_median': f'{frames[len(frames) // 2]:.1f}' if frames else 'nan',
                 'frames_received': str(s.received), 'frames_processed': str(s.processed),
-                'frames_dropped': str(s.dropped), 'frames_malformed': str(s.malformed),
+                'frames_dropped': str(s.dropped), 'frames_unseen': str(s.unseen),
+                'frames_malformed': str(s.malformed),
                 'frames_failed': str(s.errors),
                 'evidence': f'{s.last_confidence:.3f}', 'slope_rad': f'{s.last_slope:.4f}',
-                'method': self._session.config.method,
+                'method': self._params.configs['session'].method,
                 'last_problem': s.last_problem,
             }
             confidence = s.last_confidence
