@@ -10,7 +10,7 @@ from bendpath_ros.core.forest import ForestConfig, understand_forest
 from bendpath_ros.core.forest.temporal import RoadSmoother, TemporalConfig
 from bendpath_ros.core.fusion import FusionConfig, fuse
 from bendpath_ros.core.pipeline import understand
-from bendpath_ros.core.types import Label, SceneUnderstanding
+from bendpath_ros.core.types import Label, SceneUnderstanding, VanishingPoints
 
 W, H = 640, 480
 VP = (330, 190)
@@ -146,6 +146,15 @@ def test_fusion_rule_confident_method_wins_agreement_is_kept():
     empty = fuse(_result('forest', a, 0.2), _result('bending', np.zeros_like(b), 0.9))
     assert empty.mask[0].tolist() == [1, 1, 1, 4, 4, 4]
     assert empty.details['weights'] == (0.2, 0.0)
+    # The bending mask is weighted by its vanishing-point confidence when that is higher
+    # than its (slope) confidence.
+    vps = VanishingPoints(mvp=np.array([3.0, 0.0, 1.0]), vp2=np.array([1.0, 0.0, 0.0]),
+                          vp3=np.array([0.0, 1.0, 0.0]), vps=np.eye(3),
+                          segment_vp=np.zeros(0, int), confidence=0.9)
+    manhattan = dataclasses.replace(_result('bending', b, 0.05), vanishing=vps)
+    by_vp = fuse(_result('forest', a, 0.5), manhattan)
+    assert by_vp.details['weights'] == (0.5, 0.9)
+    assert by_vp.mask[0].tolist() == [0, 0, 1, 2, 2, 4]
     # bending_weight scales the bending vote.
     heavy = fuse(_result('forest', a, 0.5), _result('bending', b, 0.3),
                  FusionConfig(bending_weight=3.0))

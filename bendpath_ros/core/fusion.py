@@ -4,10 +4,16 @@ Inputs are the results of the bending-path pipeline (seed 000: angle projections
 floor and bending surfaces, slopes) and of the forest-road pipeline (seed 001: trunks,
 contour and evidence lines, plus the colour cue).  The rule, per pixel of the path:
 
-    w_f = c_forest,   w_b = bending_weight * c_bending   (0 when below min_confidence)
+    w_f = c_forest,   w_b = bending_weight * max(c_bending, c_vp)   (0 below min_confidence)
     path  <=>  (w_f * [forest says path] + w_b * [bending says path]) / (w_f + w_b) >= 1/2
 
-so where the two agree the pixel is path, where they disagree the more confident method
+where c_vp is the confidence of the bending result's vanishing points: the bending
+method's ``confidence`` is the confidence of its *slope* (Eq. 31-33), while its mask
+rests on the Manhattan vanishing points and angle projections, so on a scene with a
+clear Manhattan structure the mask deserves the vanishing-point confidence even when the
+slope evidence is weak.  (Measured: with ``c_bending`` alone, auto lost 0.09 IoU to
+bending on generated plank paths; with the max it loses 0.05 and nothing on ycor-dev.)
+So where the two agree the pixel is path, where they disagree the more confident method
 wins, and with equal weights the union is kept.  A method whose confidence is below
 ``min_confidence`` does not vote, nor does a method that found no path pixel at all (its
 confidence is then about other things -- a slope, side walls -- and must not veto the
@@ -90,13 +96,17 @@ def fuse(forest: SceneUnderstanding | None, bending: SceneUnderstanding | None,
         raise ValueError(f'fuse: image shapes differ, forest {forest.image_shape} vs '
                          f'bending {bending.image_shape}')
     wf = float(forest.confidence) if forest is not None else 0.0
-    wb = cfg.bending_weight * float(bending.confidence) if bending is not None else 0.0
+    cb = 0.0
+    if bending is not None:
+        cb = float(bending.confidence)
+        if bending.vanishing is not None:
+            cb = max(cb, float(bending.vanishing.confidence))
+    wb = cfg.bending_weight * cb
     base = forest if forest is not None else bending
     pf = _path(forest.mask) if forest is not None else None
     pb = _path(bending.mask) if bending is not None else None
     wf = wf if (pf is not None and wf >= cfg.min_confidence and pf.any()) else 0.0
-    wb = wb if (pb is not None and bending.confidence >= cfg.min_confidence
-                and pb.any()) else 0.0
+    wb = wb if (pb is not None and cb >= cfg.min_confidence and pb.any()) else 0.0
     agreement = float('nan')
     if pf is not None and pb is not None:
         union = np.logical_or(pf, pb).sum()
@@ -119,7 +129,6 @@ def fuse(forest: SceneUnderstanding | None, bending: SceneUnderstanding | None,
         if pf is not None:
             mask[path & pf] = Label.PATH_FLOOR
         cf = float(forest.confidence) if forest is not None else 0.0
-        cb = float(bending.confidence) if bending is not None else 0.0
         confidence = (wf * cf + wb * cb) / (wf + wb)
         if wf > 0 and wb > 0:
             confidence *= 0.5 + 0.5 * agreement
