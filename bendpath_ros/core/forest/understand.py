@@ -24,7 +24,7 @@ Confidence (0..1): with colour, the seed consistency times the agreement term
 plausible size; on the development frames the agreement IoU is the cue that best predicts
 the per-frame IoU (correlation 0.43).  Without colour it is the geometric confidence:
 road-VP confidence times the mean of "a trunk cluster on each side" and "evidence lines
-on each side".
+on each side" (``full_evidence`` per side count fully).
 
 Everything runs on a copy downscaled to ``work_width`` pixels; the label mask is scaled
 back with nearest-neighbour interpolation and polygons with the scale factor.
@@ -83,6 +83,9 @@ class ForestConfig:
     min_road_fraction: float = field(default=0.05, metadata={
         'description': 'road share of the image below which the confidence falls '
                        'proportionally', 'range': (1e-4, 1.0)})
+    full_evidence: int = field(default=3, metadata={
+        'description': 'evidence lines per contour line at which the evidence term of the '
+                       'geometric confidence reaches 1', 'range': (1, 1000)})
     min_geometry_confidence: float = field(default=0.3, metadata={
         'description': 'geometric road confidence needed to constrain the colour road',
         'range': (0.0, 1.0)})
@@ -144,6 +147,19 @@ def _manhattan_p1(segments: np.ndarray, shape: tuple[int, int],
     return np.array([shape[1] / 2.0, shape[0] / 2.0]), 0.0, vps
 
 
+class _Clock:
+    """Per-stage wall time in milliseconds, in stage order."""
+
+    def __init__(self) -> None:
+        self.ms: dict[str, float] = {}
+        self._t = time.perf_counter()
+
+    def lap(self, name: str) -> None:
+        now = time.perf_counter()
+        self.ms[name] = (now - self._t) * 1000.0
+        self._t = now
+
+
 def _largest_contour(mask: np.ndarray) -> np.ndarray:
     contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL,
                                    cv2.CHAIN_APPROX_SIMPLE)
@@ -182,13 +198,8 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
         When ``image`` is not an image array.
     """
     cfg = config or ForestConfig()
-    t0 = time.perf_counter()
-    timings: dict[str, float] = {}
-
-    def tick(name: str, t: list[float] = [t0]) -> None:  # noqa: B006 - a local clock
-        now = time.perf_counter()
-        timings[name] = (now - t[0]) * 1000.0
-        t[0] = now
+    clock = _Clock()
+    tick = clock.lap
 
     bgr, has_colour = _as_bgr_uint8(image)
     big_h, big_w = bgr.shape[:2]
@@ -233,7 +244,7 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
     n_trunk_sides = int(contour.from_trunks.sum())
     n_evidence = np.array([np.sum(evidence.side == 1), np.sum(evidence.side == 2)])
     geo_conf = float(p1_conf * (0.5 * n_trunk_sides / 2.0 + 0.5 * np.mean(
-        np.minimum(n_evidence / 3.0, 1.0))))
+        np.minimum(n_evidence / cfg.full_evidence, 1.0))))
 
     seed = seed_mask((h, w), cfg.colour)
     col = None
@@ -281,4 +292,4 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
     return SceneUnderstanding(method='forest', image_shape=(big_h, big_w), mask=mask,
                               surfaces=surfaces, confidence=confidence,
                               segments=segments_full, vanishing=vanishing,
-                              timings_ms=timings, details=details)
+                              timings_ms=clock.ms, details=details)
