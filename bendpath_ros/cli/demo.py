@@ -7,7 +7,7 @@
    ``perceive`` subscribes with reliable QoS (its ``qos_reliability`` parameter): a
    replayed bag should not lose frames in transport (with the best-effort camera default
    Fast DDS lost about one 640x480 frame in five on 2 loaded cores); the node still works
-   on the newest frame only and counts the stale ones it drops;
+   on the newest frame only (history depth 1) and counts the stale ones it drops;
 3. replay the bag into them over DDS once they have matched, record what they publish
    (``OUT/recorded``, MCAP);
 4. run ``bag process`` on the same bag (``OUT/processed``) and compare it with the live
