@@ -57,7 +57,7 @@
     #     # LSD gradient quantisation bound; larger ignores weak gradients and runs faster (OpenCV default 2.0) [0.5, 20.0]
     #     lsd_quant: 4.0
     #     # the longest segments found at the working resolution are re-fitted to the full-resolution edge (sub-pixel); 0 disables [0, 5000]
-    #     refine_segments: 150
+    #     refine_segments: 300
     #     # edge samples per refined segment [4, 64]
     #     refine_samples: 16
     #     # half-width of the refinement profile in working-resolution pixels (full-resolution half-width = round(refine_window * W / w), 2..8) [0.5, 4.0]
@@ -97,6 +97,8 @@
     #     length_power: 1.0
     #     # refinement inliers also need the endpoint distance (length / 2) * sin(theta) below this many pixels (0 = angle only); never tighter than 0.25 degrees [0.0, 20.0]
     #     inlier_px: 0.0
+    #     # soft preference for an upright camera: a triplet score is multiplied by 1 - vertical_prior * (tilt / max_vertical_tilt_deg)^2 [0.0, 1.0]
+    #     vertical_prior: 0.3
     #     # least-squares refinement rounds on the inliers [0, 20]
     #     refine_iterations: 2
     #     # a point with fewer inlier segments is completed from the other two [2, 100]
@@ -119,9 +121,11 @@
     #     # hard cap on the number of angle projections (longest kept) [0, 100000]
     #     max_pairs: 2000
     #     # endpoints kept per grid cell (longest segments first); bounds the work on dense clutter [1, 10000]
-    #     max_per_cell: 16
-    #     # hard cap on endpoint pairs examined (bounds time on dense images) [0, 10000000]
-    #     max_candidates: 50000
+    #     max_per_cell: 12
+    #     # only the longest segments are paired (bounds time on dense images) [2, 100000]
+    #     max_segments: 1000
+    #     # hard cap on close endpoint pairs examined (longest kept) [0, 10000000]
+    #     max_candidates: 20000
     #     # a line converges to an LVP when its angular residual is below this, degrees [0.1, 30.0]
     #     vp_angle_tol_deg: 2.0
     #   clusters:
@@ -202,10 +206,6 @@
     #     board_min_inliers: 4
     #     # a farther board plane is accepted when its vanishing point is within this fraction of the width of the vertical through the near one (Eq. 30) [0.0, 1.0]
     #     board_vp_x_tol_frac: 0.03
-    #     # the run of path boards from the robot ends at the first gap larger than this fraction of the board distance to the vanishing point (plus extent_gap_floor_frac) [0.0, 10.0]
-    #     extent_max_gap_rel: 0.5
-    #     # floor of the allowed gap between boards, fraction of the height [0.0, 1.0]
-    #     extent_gap_floor_frac: 0.03
     #     # vote weight (pixels) per board end of a farther board plane [0.0, 1000.0]
     #     board_end_weight_px: 20.0
     #     # nearest transverse boards used (pairs <= square / 2) [2, 1000]
@@ -219,5 +219,7 @@
     #     keep_single_pairs: true
     #     # confidence factor of a surface that is in no combination [0.0, 1.0]
     #     single_pair_confidence: 0.3
+    #     # without board planes or MVP-VP2 floor corners, take the floor wedge from the end points of MVP segments below the MVP (the receding floor edges of Manhattan floor projections whose VP2 line is missing)
+    #     receding_floor_fallback: true
     #     # a surface whose bounding box overlaps a better one by more than this IoU is dropped [0.0, 1.0]
     #     overlap_iou: 0.5
