@@ -95,10 +95,17 @@ class PipelineConfig:
 
     Each nested dataclass carries ``metadata={'description', 'range'}`` on its fields, so
     ROS parameters can be declared from it (``lines.max_segments`` etc.).
+
+    ``lines`` defaults to a finer working resolution than :class:`LineConfig` itself
+    (``max_side=640``, ``lsd_scale=0.8`` instead of 256 / 0.4): the bending stages live on
+    far, thin structures (boards and edges of a sloped section, fence rails beyond a
+    crest).  Measured on 100 generated frames (``random_spec(7000 + i)``): slope sign right
+    on 0.44 instead of 0.37 of the frames with abs. slope > 3 deg, median abs. error 5.8
+    instead of 6.9 deg, path IoU 0.81 instead of 0.83, 31 instead of 16 ms per frame.
     """
 
-    lines: LineConfig = field(default_factory=LineConfig, metadata={
-        'description': 'line segment detection (Eq. 1)'})
+    lines: LineConfig = field(default_factory=lambda: LineConfig(max_side=640, lsd_scale=0.8),
+                              metadata={'description': 'line segment detection (Eq. 1)'})
     vanishing: VanishingConfig = field(default_factory=VanishingConfig, metadata={
         'description': 'layout vanishing points (Eq. 2)'})
     angles: AngleProjectionConfig = field(default_factory=AngleProjectionConfig, metadata={
