@@ -125,17 +125,25 @@ def test_roll_turns_the_horizon_clockwise():
     assert right_edge > left_edge + 10
 
 
-def test_bend_points_and_label():
-    spec = SceneSpec(**SMALL, bend_curvature=0.1, bend_start_m=5.0, fence_style='rope',
+@pytest.mark.parametrize('curvature', [0.1, -0.1])
+def test_bend_points_and_label(curvature):
+    spec = SceneSpec(**SMALL, bend_curvature=curvature, bend_start_m=5.0, fence_style='rope',
                      post_spacing_m=2.5, post_width_m=0.2)
     scene = render_scene(spec)
     pts = path_point(spec, np.array([7.0, 9.0]))
-    # the bend goes left: X decreases along the arc, and the bend is label 2
-    assert pts[1, 0] < pts[0, 0] < 0.0
+    # a left bend (curvature > 0) goes to -X along the arc, a right bend to +X
+    assert np.sign(pts[1, 0]) == -np.sign(curvature)
+    assert abs(pts[1, 0]) > abs(pts[0, 0]) > 0.0
+    # the arc keeps the arc length: consecutive centre-line points 0.5 m apart
+    p = path_point(spec, np.array([6.0, 6.5]))
+    assert np.linalg.norm(p[1] - p[0]) == pytest.approx(0.5, abs=1e-3)
     assert (_labels_at(scene, pts) == Label.BENDING_SURFACE).all()
     assert _labels_at(scene, path_point(spec, np.array([3.0])))[0] == Label.PATH_FLOOR
-    post = fence_point(spec, 'right', np.array([7.5 + 0.1]), 0.3)
-    assert _labels_at(scene, post)[0] == Label.RIGHT_SIDE
+    # the outer fence's posts stand at multiples of post_spacing_m along that fence
+    outer = 'right' if curvature > 0 else 'left'
+    post = fence_point(spec, outer, np.array([7.5 + 0.1]), 0.3)
+    assert _labels_at(scene, post)[0] == (Label.RIGHT_SIDE if curvature > 0
+                                          else Label.LEFT_SIDE)
 
 
 def test_sequence_phases_and_truth():
