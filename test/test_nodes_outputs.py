@@ -119,6 +119,8 @@ def test_flatten_and_rebuild_nested_configs():
     assert new.min_evidence == 1.0 and isinstance(new.min_evidence, float)
     with pytest.raises(ValueError, match='qos_reliability'):
         rebuild(PerceiveConfig(), {'qos_reliability': 'sometimes'})
+    with pytest.raises(ValueError, match='no input'):
+        rebuild(PerceiveConfig(), {'subscribe_image': False})
 
 
 def _names(tree: dict, prefix: str = '') -> set[str]:

@@ -84,6 +84,9 @@ class PerceiveConfig:
         if self.qos_reliability not in ('best_effort', 'reliable'):
             raise ValueError(f"qos_reliability={self.qos_reliability!r} is not "
                              "'best_effort' or 'reliable'")
+        if not (self.subscribe_image or self.subscribe_compressed):
+            raise ValueError('subscribe_image and subscribe_compressed are both false: '
+                             'the node would have no input')
 
 
 READ_ONLY = ('qos_reliability', 'qos_depth', 'subscribe_image', 'subscribe_compressed')
