@@ -211,9 +211,16 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
     tick('resize')
 
     if segments is None:
-        # LSD on the working image: its time is bounded by work_width, not the input size.
-        seg = detect_segments(small, cfg.lines)
-        segments_full = seg * np.array([sx, sy, sx, sy]) if len(seg) else np.zeros((0, 4))
+        # LSD on the working image (its time is then bounded by work_width), unless the
+        # line config asks for more resolution than that.
+        if cfg.lines.max_side > max(h, w):
+            segments_full = detect_segments(bgr, cfg.lines)
+            seg = segments_full / np.array([sx, sy, sx, sy])
+        else:
+            seg = detect_segments(small, cfg.lines)
+            segments_full = seg * np.array([sx, sy, sx, sy])
+        if not len(seg):
+            seg, segments_full = np.zeros((0, 4)), np.zeros((0, 4))
     else:
         segments_full = np.asarray(segments, float).reshape(-1, 4)
         segments_full = segments_full[np.all(np.isfinite(segments_full), axis=1)]
