@@ -48,25 +48,29 @@ def markdown_report(result: EvalResult, command: str | None = None) -> str:
     lines += ['Path = predicted labels {1, 2}; side = {3, 4}. error = (FP+FN)/(TP+FP+FN) '
               '(bending paper) = 1 - IoU; dataset = counts summed over frames, mean = '
               'per-image mean over frames with a defined score (n undef. = empty truth and '
-              'prediction). Baselines computed in this run: the fixed average mask (threshold '
+              'prediction); vs LOO mask = dataset IoU minus that of the leave-one-out '
+              'average mask. Baselines computed in this run: the fixed average mask (threshold '
               't chosen for its best in-sample dataset IoU; leave-one-out = average of the '
               'other frames at the threshold best for them) and the fixed bottom '
               'trapezoid.', '']
     for cs in result.class_sets:
         lines += [f'## {_VARIANT_TITLE[cs]}', '',
-                  '| method | dataset IoU | mean IoU | median IoU | dataset error | '
-                  'mean error | dataset F1 | mean F1 | n undef. | ms/frame (median) |',
-                  '|---|---|---|---|---|---|---|---|---|---|']
+                  '| method | dataset IoU | vs LOO mask | mean IoU | median IoU | '
+                  'dataset error | mean error | dataset F1 | mean F1 | n undef. | '
+                  'ms/frame (median) |',
+                  '|---|---|---|---|---|---|---|---|---|---|---|']
+        loo_iou = result.summaries[(BASELINE_ROWS[1], cs)].dataset_iou
         for row in result.rows:
             if cs.startswith('side') and row == BASELINE_ROWS[2]:
                 continue  # the trapezoid is a path prior only
             s = result.summaries[(row, cs)]
             ms = [f['ms'][row] for f in result.frames if row in f['ms']]
+            delta = '-' if row in BASELINE_ROWS else f'{s.dataset_iou - loo_iou:+.3f}'
             lines.append(
-                f'| {_row_name(result, row, cs)} | {_fmt(s.dataset_iou)} | {_fmt(s.mean_iou)} | '
-                f'{_fmt(s.median_iou)} | {_fmt(s.dataset_error)} | {_fmt(s.mean_error)} | '
-                f'{_fmt(s.dataset_f1)} | {_fmt(s.mean_f1)} | {s.n_undefined} | '
-                f'{_fmt(float(np.median(ms)), 1) if ms else "-"} |')
+                f'| {_row_name(result, row, cs)} | {_fmt(s.dataset_iou)} | {delta} | '
+                f'{_fmt(s.mean_iou)} | {_fmt(s.median_iou)} | {_fmt(s.dataset_error)} | '
+                f'{_fmt(s.mean_error)} | {_fmt(s.dataset_f1)} | {_fmt(s.mean_f1)} | '
+                f'{s.n_undefined} | {_fmt(float(np.median(ms)), 1) if ms else "-"} |')
         lines.append('')
     if result.slope:
         lines += ['## slope (generated truth)', '',
