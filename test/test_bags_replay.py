@@ -26,6 +26,10 @@ from bendpath_ros.replay.player import message_class
 DOMAIN_ID = 61
 FRAMES = 36
 RATE_HZ = 6.0
+#: The drive is the bending paper's scene (planks, fences): its method is what is tested.
+METHOD = 'bending'
+#: Share of the clear frames on which the advice must equal the true Table 3 motion.
+MIN_AGREEMENT = 0.9
 
 
 @pytest.fixture(scope='module')
@@ -36,7 +40,8 @@ def replay(tmp_path_factory):
     make_bag(frames_from_synthetic(FRAMES, 640, 480, seed=5, workers=2), bag,
              rate_hz=RATE_HZ)
     run = run_live(bag, root / 'run', DOMAIN_ID, advise_params={'twist_stamped': True},
-                   perceive_params={'publish_overlay': True, 'qos_reliability': 'reliable'},
+                   perceive_params={'publish_overlay': True, 'qos_reliability': 'reliable',
+                                    'method': METHOD},
                    record_overlay=True)
     records = report.frame_records(bag, read_truth(bag))
     cfg = AdvisorConfig()
@@ -87,6 +92,16 @@ def test_masks_have_the_input_size_and_valid_ids(replay):
         assert overlay.shape == (480, 640, 3)
 
 
+def test_advised_motion_matches_the_true_slope_where_it_is_clear(replay):
+    _, _, records, _, _ = replay
+    clear = [r for r in records if r.processed and r.clear]
+    assert len(clear) >= 8
+    agree = sum(r.motion == r.true_motion for r in clear)
+    detail = [(r.index, r.segment, r.true_motion, r.motion) for r in clear
+              if r.motion != r.true_motion]
+    assert agree >= MIN_AGREEMENT * len(clear), detail
+
+
 def test_bag_process_gives_the_live_numbers(replay):
     """Offline processing of exactly the frames the live node processed is identical.
 
@@ -104,7 +119,8 @@ def test_bag_process_gives_the_live_numbers(replay):
                                  message.rawdata)
     offline = report.frame_records(same_frames, None)
     summary = process_bag(same_frames, root / 'offline',
-                          ProcessOptions(advise_overrides={'twist_stamped': True}))
+                          ProcessOptions(advise_overrides={'twist_stamped': True},
+                                         perceive_overrides={'method': METHOD}))
     report.join_offline(offline, summary.csv)
     live = {r.stamp_ns: r for r in records if r.processed}
     assert len(offline) == len(live) > 0

@@ -8,7 +8,11 @@ Sequence of :func:`run_live`:
    an executor thread;
 3. wait for the graph, never a fixed sleep: the recorder has matched every output
    topic's publisher, ``advise`` subscribes ``bendpath/slope`` and the player's image
-   publisher has matched ``perceive``;
+   publisher has matched ``perceive``; then wait until ``advise`` has settled in its
+   start-up fail-safe (no slope for longer than its timeout: it publishes braking advice
+   until the speed stops changing).  A robot's advisor has been up for a while when the
+   camera starts; waiting for that state, instead of racing discovery, makes the advice
+   of a replay reproducible (``bag process`` starts its advisor in the same state);
 4. play (bag timing / rate factor, or re-stamped and looped for a fixed duration when
    benchmarking), then wait until ``perceive`` has been quiet for ``settle_s``;
 5. read each node's resident memory, stop the nodes (SIGINT), return everything.
@@ -238,6 +242,13 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
                 f'{missing}, image subscribers {player.publisher.get_subscription_count()}, '
                 f'slope subscribers {node.count_subscribers("bendpath/slope")}\n'
                 + '\n'.join(f'--- {n}.log\n{p.log_tail()}' for n, p in nodes.items()))
+        advice_topic = node.resolve_topic_name('cmd_vel_advice')
+        if advice_topic in recorder.types:
+            say('waiting for advise to settle in its start-up fail-safe ...')
+            if not wait_for(lambda: (check_nodes() or True) and _advice_settled(
+                    recorder.snapshot(), advice_topic), timeout=match_timeout_s, period=0.1):
+                raise LiveRunError('advise published no settled start-up advice within '
+                                   f'{match_timeout_s:.0f} s\n{nodes["advise"].log_tail()}')
         say(f'playing {len(bag)} frames of {bag.topic} '
             + (f'in a loop at {loop_rate_hz:g} Hz for {loop_duration_s:g} s'
                if loop_rate_hz else f'at rate x{rate:g}'))
@@ -292,6 +303,19 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
         rclpy.try_shutdown(context=context)
         spinner.join(timeout=5.0)
     return run
+
+
+def _advice_settled(received: list[Received], topic: str) -> bool:
+    """Return True once two consecutive ``cmd_vel_advice`` messages have equal speed."""
+    from rclpy.serialization import deserialize_message
+
+    from bendpath_ros.replay.player import message_class
+    speeds = []
+    for message in received:
+        if message.topic == topic:
+            msg = deserialize_message(message.rawdata, message_class(message.msgtype))
+            speeds.append((msg.twist if hasattr(msg, 'twist') else msg).linear.x)
+    return len(speeds) >= 2 and speeds[-1] == speeds[-2]
 
 
 def _diagnostics_after(received: list[Received], t_ns: int) -> bool:
