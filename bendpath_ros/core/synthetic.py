@@ -655,10 +655,17 @@ def _put(dst: np.ndarray, idx: np.ndarray, src: np.ndarray) -> None:
         dst[ch][idx] = src[ch]
 
 
-def _haze(rgb: np.ndarray, dist: np.ndarray, look: _Look) -> np.ndarray:
-    """Blend colours ``(3, N)`` towards the horizon sky with distance (180 m scale)."""
+def _put_hazy(dst: np.ndarray, idx: np.ndarray, rgb: np.ndarray, scale, dist: np.ndarray,
+              look: _Look) -> None:
+    """``dst[:, idx] = rgb * scale`` blended towards the horizon sky with distance.
+
+    The haze weight is ``1 - exp(-dist / 180 m)``; the work is done per channel on 1-D
+    arrays (no ``(3, N)`` temporaries).
+    """
     haze = 1.0 - np.exp(np.minimum(dist, 1e4) * np.float32(-1.0 / 180.0))
-    return rgb + (look.sky_hor[:, None] - rgb) * haze
+    keep = (1.0 - haze) * scale
+    for ch in range(3):
+        dst[ch][idx] = rgb[ch] * keep + look.sky_hor[ch] * haze
 
 
 @functools.lru_cache(maxsize=4)
@@ -841,7 +848,7 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
         sh = _sample(look.shade, gx * 6.0 + look.offset[1],
                      (gz + np.float32(spec.travel_m)) * 6.0 + look.offset[0])
         light *= 1.0 - (1.0 - look.overcast) * 0.45 * np.clip((sh - 0.5) * 5.0, 0.0, 1.0)
-    _put(img, idx_g, _haze(col * light, tgd, look))
+    _put_hazy(img, idx_g, col, light, tgd, look)
 
     # fences: posts with vertical grain, rails / ropes with grain along the fence
     base = look.fence_rgb if spec.fence_style == 'rails' else look.rope_rgb
@@ -856,7 +863,7 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
         face = look.ambient + sun_k * abs(float(look.sun[0])) * 0.9 + 0.05 * side
         c = np.where(is_post, 0.8, 0.0) * look.fence_rgb[:, None] + \
             np.where(is_post, 0.0, 1.0) * base[:, None]
-        _put(img, idx, _haze(c * ((0.75 + 0.5 * fg) * face), t_f[idx], look))
+        _put_hazy(img, idx, c, (0.75 + 0.5 * fg) * face, t_f[idx], look)
 
     # sky gradient with clouds, treeline
     hor = np.clip(elev / 0.6, 0.0, 1.0)
@@ -872,7 +879,7 @@ def render_scene(spec: SceneSpec) -> SyntheticScene:
         speck = _sample(look.grass, tcd * dx[idx_c] * 90.0, tcd * dz[idx_c] * 90.0)
         leaves = look.tree_rgb[:, None] * (0.3 + 1.8 * speck * speck) * \
             (look.ambient + 0.4 * (1.0 - look.overcast))
-        _put(img, idx_c, _haze(leaves, tcd, look))
+        _put_hazy(img, idx_c, leaves, 1.0, tcd, look)
 
     # the camera: gain, vignetting, noise, gamma
     img *= vig * np.float32(look.gain * 255.0)
