@@ -63,7 +63,10 @@ def test_result_contents(scenes, results):
         assert stage in r.timings_ms
     assert set(r.details['angle_projections_by_cluster']) == {1, 2, 3, 4}
     kinds = {s.kind for s in r.surfaces}
-    assert 'floor' in kinds
+    assert {'floor', 'left', 'right'} <= kinds
+    cx = {s.kind: float(np.mean(s.polygon[:, 0])) for s in r.surfaces
+          if s.kind in ('floor', 'left', 'right')}
+    assert cx['left'] < cx['floor'] < cx['right']
     for s in r.surfaces:
         assert s.quad_3d is None or (s.quad_3d.shape == (4, 3)
                                      and np.all(np.isfinite(s.quad_3d)))

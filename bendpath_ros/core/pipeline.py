@@ -32,7 +32,14 @@ from bendpath_ros.core.angle_projections import (
 )
 from bendpath_ros.core.bending import _geom as g
 from bendpath_ros.core.bending.clusters import ClusterConfig, classify_bending
-from bendpath_ros.core.bending.manhattan import ManhattanConfig, manhattan_surfaces, paint
+from bendpath_ros.core.bending.manhattan import (
+    KIND_LABEL,
+    ManhattanConfig,
+    clip_polygon,
+    manhattan_surfaces,
+    paint,
+    ray_polygon,
+)
 from bendpath_ros.core.bending.pairs import PairConfig, build_pairs
 from bendpath_ros.core.bending.subclusters import SubClusterConfig, assign_subclusters
 from bendpath_ros.core.bending.surfaces import SurfaceConfig, combine
@@ -252,6 +259,55 @@ def _receding_ends(seg: np.ndarray, seg_vp: np.ndarray, van) -> np.ndarray:
     return np.concatenate([t[:, 0:2], t[:, 2:4]])
 
 
+def _rail_walls(surfaces: list[Surface], seg: np.ndarray, seg_vp: np.ndarray, van,
+                shape: tuple[int, int], mcfg: ManhattanConfig) -> list[Surface]:
+    """Side walls as wedges from the MVP between the floor edge and the outermost rail.
+
+    A fence or wall beside the path is a vertical Manhattan plane whose horizontal
+    members (rails, ropes, wall courses) converge to the MVP.  Seen from the MVP, the left
+    wall spans the directions from the floor's left edge to the outermost MVP segment on
+    the left (the :attr:`ManhattanConfig.quantile` extreme of their end point
+    directions), the right wall likewise.  Walls of MVP-VP3 corners are replaced; needs a
+    floor and :attr:`ManhattanConfig.min_corners` MVP segments on the side.
+    """
+    floor = next((s for s in surfaces if s.kind == 'floor'), None)
+    if floor is None or abs(van.mvp[2]) < 1e-12:
+        return surfaces
+    apex = van.mvp[:2] / van.mvp[2]
+    fp = np.asarray(floor.polygon, dtype=np.float64)
+    fa = np.arctan2(fp[:, 1] - apex[1], fp[:, 0] - apex[0])
+    far = np.linalg.norm(fp - apex, axis=1) > 1.0
+    if far.sum() < 2:
+        return surfaces
+    a_right_edge, a_left_edge = float(fa[far].min()), float(fa[far].max())
+    t = seg[seg_vp == 0]
+    if t.shape[0] == 0:
+        return surfaces
+    ends = np.concatenate([t[:, 0:2], t[:, 2:4]])
+    ang = np.arctan2(ends[:, 1] - apex[1], ends[:, 0] - apex[0])
+    out = [s for s in surfaces if s.kind not in ('left', 'right')]
+    left = ends[:, 0] < apex[0]
+    for kind, sel in (('left', left), ('right', ~left)):
+        if sel.sum() < 2 * mcfg.min_corners:
+            continue
+        if kind == 'left':
+            a = np.mod(ang[sel], 2 * np.pi)                # around pi
+            a0 = np.mod(a_left_edge, 2 * np.pi)
+            a1 = float(np.quantile(a, 1 - mcfg.quantile))
+        else:
+            a = ang[sel]                                   # around 0
+            a1 = a_right_edge
+            a0 = float(np.quantile(a, mcfg.quantile))
+        if a1 - a0 < np.deg2rad(1.0):
+            continue
+        poly = clip_polygon(ray_polygon(apex, a0, a1, shape), shape)
+        if poly.shape[0] >= 3:
+            out.append(Surface(kind=kind, label=KIND_LABEL[kind], polygon=poly,
+                               support=float(g.seg_len(t).sum()),
+                               confidence=float(min(1.0, sel.sum() / (4 * mcfg.min_corners)))))
+    return out
+
+
 def _edge_x(line: np.ndarray, y: float) -> float:
     return float(-(line[1] * y + line[2]) / line[0])
 
@@ -379,6 +435,7 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
                                 planes[0].vp if planes else van.mvp, van.vp2, shape,
                                 van.focal_px, cfg.slope)
     manh = _board_floor(manh, planes, shape, far_slopes)
+    manh = _rail_walls(manh, seg, seg_vp, van, shape, cfg.manhattan)
     if cfg.bending.receding_floor_fallback and not any(s.kind == 'floor' for s in manh):
         rec = _receding_ends(seg, seg_vp, van)
         manh += [s for s in manhattan_surfaces(

@@ -47,7 +47,7 @@ class ManhattanConfig:
         'description': 'corners for confidence 1', 'range': (1, 10000)})
 
 
-def _ray_polygon(apex: np.ndarray, a0: float, a1: float, image_shape: tuple[int, int]
+def ray_polygon(apex: np.ndarray, a0: float, a1: float, image_shape: tuple[int, int]
                  ) -> np.ndarray:
     """Polygon ``(P, 2)`` of the wedge of directions ``[a0, a1]`` (rad) from ``apex``.
 
@@ -64,7 +64,7 @@ def _ray_polygon(apex: np.ndarray, a0: float, a1: float, image_shape: tuple[int,
     return np.concatenate([apex[None, :], arc], axis=0)
 
 
-def _clip_polygon(poly: np.ndarray, image_shape: tuple[int, int]) -> np.ndarray:
+def clip_polygon(poly: np.ndarray, image_shape: tuple[int, int]) -> np.ndarray:
     """Clip a convex polygon ``(P, 2)`` to the image rectangle (Sutherland-Hodgman)."""
     h, w = image_shape
     out = [tuple(p) for p in poly]
@@ -165,7 +165,7 @@ def manhattan_surfaces(corner: np.ndarray, first_vp: np.ndarray, second_vp: np.n
         return ref + q0, ref + q1
 
     def add(kind, sel, a0, a1):
-        poly = _clip_polygon(_ray_polygon(apex, a0, a1, image_shape), image_shape)
+        poly = clip_polygon(ray_polygon(apex, a0, a1, image_shape), image_shape)
         if poly.shape[0] < 3:
             return
         n = int(sel.sum())
