@@ -42,8 +42,8 @@ input size and at 640x480.  Default input: generated Manhattan scenes; --images 
 real ones.  --scaling adds the growth with image size (320x240 to 1920x1080) and with the
 number of segments (100 to 5000).  If bendpath_ros.core.pipeline exists, understand() is
 timed as well (disable with --geometry-only).  Wall time is what a camera loop sees;
-CPU time of the thread (time.thread_time) is reported beside it because it is not
-inflated when other processes share the cores.
+CPU time of the thread (time.thread_time) is reported beside it because it is much less
+inflated when other processes share the cores; the --scaling tables use CPU time.
 """
 
 SCALING_SIZES = ((320, 240), (640, 480), (1024, 576), (1280, 720), (1920, 1080))
@@ -182,7 +182,7 @@ def _manhattan_segments(n: int, width: int, height: int, seed: int = 0) -> np.nd
 
 
 def time_segment_scaling(repeat: int) -> list[dict]:
-    """Vanishing points and angle projections vs the number of segments (640x480).
+    """Vanishing points and angle projections vs the number of segments (640x480), CPU ms.
 
     Reported twice: with the default caps (time must saturate) and with the caps lifted
     (time must grow linearly, never quadratically).
@@ -197,17 +197,17 @@ def time_segment_scaling(repeat: int) -> list[dict]:
         for label, cfg in (('vanishing', None), ('vanishing_uncapped', uncapped)):
             times = []
             for _ in range(max(3, repeat)):
-                t0 = time.perf_counter()
+                t0 = time.thread_time()
                 vp = estimate_vanishing_points(seg, (480, 640), cfg)
-                times.append(1e3 * (time.perf_counter() - t0))
+                times.append(1e3 * (time.thread_time() - t0))
             row[label] = _stats(times)
         for label, cfg in (('angle_projections', None),
                            ('angle_projections_uncapped', ap_uncapped)):
             times, pairs = [], 0
             for _ in range(max(3, repeat)):
-                t0 = time.perf_counter()
+                t0 = time.thread_time()
                 ap = find_angle_projections(seg, vp, cfg)
-                times.append(1e3 * (time.perf_counter() - t0))
+                times.append(1e3 * (time.thread_time() - t0))
                 pairs = len(ap)
             row[label] = _stats(times)
             row['corner_pairs' if cfg is None else 'corner_pairs_uncapped'] = pairs
@@ -226,9 +226,9 @@ def time_size_scaling(repeat: int, count: int) -> list[dict]:
         full = LineConfig(max_side=max(w, h), lsd_scale=0.8, lsd_quant=2.0)
         times = []
         for img in imgs[:max(1, count // 2)]:
-            t0 = time.perf_counter()
+            t0 = time.thread_time()
             detect_segments(img, full)
-            times.append(1e3 * (time.perf_counter() - t0))
+            times.append(1e3 * (time.thread_time() - t0))
         rows[-1]['lines_full_resolution_ms'] = _stats(times)
     return rows
 
@@ -285,11 +285,11 @@ def run(args) -> int:
     if args.scaling:
         sizes = time_size_scaling(args.repeat, max(3, min(args.count, 9)))
         report['size_scaling'] = sizes
-        rows = ['### growth with image size (generated scenes, median ms)', '',
+        rows = ['### growth with image size (generated scenes, median CPU ms)', '',
                 '| size | lines | vanishing | angle proj. | geometry | LSD full-res '
                 '| segments |', '|---|---:|---:|---:|---:|---:|---:|']
         for r in sizes:
-            s = r['stages_ms']
+            s = r['stages_cpu_ms']
             rows.append(
                 f'| {r["size"][0]}x{r["size"][1]} | {s["lines"]["median"]:.2f} | '
                 f'{s["vanishing"]["median"]:.2f} | {s["angle_projections"]["median"]:.2f} | '
@@ -301,7 +301,7 @@ def run(args) -> int:
         out_text.append('\n'.join(rows))
         cap = VanishingConfig().max_segments
         acap = AngleProjectionConfig().max_segments
-        rows = ['### growth with segment count (640x480, median ms)', '',
+        rows = ['### growth with segment count (640x480, median CPU ms)', '',
                 f'| segments | vanishing (cap {cap}) | vanishing (no cap) | '
                 f'angle proj. (cap {acap}) | angle proj. (no cap) | corner pairs (no cap) |',
                 '|---:|---:|---:|---:|---:|---:|']
