@@ -1,7 +1,9 @@
 """``bendpath demo``: the whole package from nothing, in well under two minutes.
 
 1. make the sample bag: the synthetic drive (flat, up, flat, down, bend left, bend right)
-   as sensor_msgs/Image at 10 Hz, with its truth;
+   as sensor_msgs/Image at 10 Hz, with its truth; it is the bending paper's scene
+   (planks between fences), so ``perceive`` runs the ``bending`` method unless
+   ``--method`` says otherwise;
 2. start ``perceive`` and ``advise`` as separate processes (``ros2 run`` launchers when
    installed), discovery on this machine only, a ROS_DOMAIN_ID of the demo's own;
    ``perceive`` subscribes with reliable QoS (its ``qos_reliability`` parameter): a
@@ -40,6 +42,10 @@ def register(subparsers, name: str, summary: str) -> None:
     p.add_argument('--width', type=int, default=640, help='image width (default 640)')
     p.add_argument('--height', type=int, default=480, help='image height (default 480)')
     p.add_argument('--seed', type=int, default=0, help='appearance seed of the drive')
+    p.add_argument('--method', choices=('auto', 'bending', 'forest'), default='bending',
+                   help="perceive's pipeline method (default bending: the synthetic drive "
+                   "is the bending paper's plank-and-fence scene; 'auto' is the node's "
+                   'default)')
     p.add_argument('--domain-id', type=int, default=None,
                    help=f'ROS_DOMAIN_ID of the demo (default $BENDPATH_DEMO_DOMAIN_ID or '
                    f'{DEFAULT_DOMAIN_ID})')
@@ -71,6 +77,7 @@ def run(args) -> int:
     for name in ('sample', 'recorded', 'processed', 'logs'):
         shutil.rmtree(out / name, ignore_errors=True)
     started = time.monotonic()
+    method = {'method': args.method}
 
     _say(f'[1/4] rendering the synthetic drive: {args.frames} frames '
          f'{args.width}x{args.height} (flat, up, flat, down, bend left, bend right)')
@@ -85,7 +92,7 @@ def run(args) -> int:
     try:
         live = run_live(made.bag, out / 'logs', domain,
                         perceive_params={'publish_overlay': True,
-                                         'qos_reliability': 'reliable'},
+                                         'qos_reliability': 'reliable', **method},
                         advise_params={'twist_stamped': True},
                         record_overlay=True, progress=lambda s: _say(f'      {s}'))
     except LiveRunError as err:
@@ -97,7 +104,8 @@ def run(args) -> int:
 
     _say('[3/4] bag process on the same bag (offline, no DDS)')
     offline = process_bag(made.bag, out / 'processed', ProcessOptions(
-        advise_overrides={'twist_stamped': True}, overwrite=True))
+        advise_overrides={'twist_stamped': True}, perceive_overrides=method,
+        overwrite=True))
     _say(f'      {offline.frames} frames at {offline.frames / offline.wall_s:.1f} frames/s '
          f'(x{offline.realtime_factor:.1f} real time) -> {out / "processed"}  '
          f'[{time.monotonic() - started:.1f} s]')
@@ -133,7 +141,8 @@ def run(args) -> int:
 
     lines: list[str] = []
     say = lines.append
-    say(report.format_summary(summary, f'live nodes over DDS (ROS_DOMAIN_ID={domain})',
+    say(report.format_summary(summary, f'live nodes over DDS (ROS_DOMAIN_ID={domain}, '
+                              f'perceive method {args.method!r})',
                               live.perceive_counters))
     rss = ', '.join(f'{n} {v[0] / 1024:.0f} MiB' for n, v in live.rss_kib.items() if v)
     say(f'  resident memory at the end: {rss}')
