@@ -24,7 +24,7 @@ from nodes_harness import (
     ros_env,
     set_parameters,
 )
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CompressedImage, Image
 from visualization_msgs.msg import MarkerArray
 
@@ -150,6 +150,20 @@ def image_msg(array: np.ndarray, encoding: str, sec: int, nanosec: int, frame: s
     msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
     msg.header.frame_id = frame
     return msg
+
+
+def test_image_is_subscribed_with_the_sensor_data_profile(rig):
+    def ours(topic):
+        return [i for i in rig.probe.node.get_subscriptions_info_by_topic(topic)
+                if i.node_name == NODE]
+    rig.probe.spin_until(lambda: ours('image') and ours('image/compressed'), 30,
+                         'subscription info with the node name', rig.node)
+    infos = ours('image')
+    assert len(infos) == 1
+    assert infos[0].qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+    assert infos[0].qos_profile.durability == DurabilityPolicy.VOLATILE
+    assert ours('image/compressed')[0].qos_profile.reliability == \
+        ReliabilityPolicy.BEST_EFFORT
 
 
 def test_warns_before_any_image(rig):
