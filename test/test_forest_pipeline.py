@@ -131,19 +131,20 @@ def test_fusion_rule_confident_method_wins_agreement_is_kept():
     a[:, 3:] = Label.RIGHT_SIDE
     b = np.zeros((4, 6), np.uint8)
     b[:, 2:5] = Label.BENDING_SURFACE
-    strong_f = fuse(_result('forest', a, 0.9), _result('bending', b, 0.3))
+    one = FusionConfig(bending_weight=1.0)
+    strong_f = fuse(_result('forest', a, 0.9), _result('bending', b, 0.3), one)
     assert strong_f.method == 'auto'
     assert strong_f.mask[0].tolist() == [1, 1, 1, 4, 4, 4]
-    strong_b = fuse(_result('forest', a, 0.3), _result('bending', b, 0.9))
+    strong_b = fuse(_result('forest', a, 0.3), _result('bending', b, 0.9), one)
     assert strong_b.mask[0].tolist() == [0, 0, 1, 2, 2, 4]
-    equal = fuse(_result('forest', a, 0.5), _result('bending', b, 0.5))
+    equal = fuse(_result('forest', a, 0.5), _result('bending', b, 0.5), one)
     assert equal.mask[0].tolist() == [1, 1, 1, 2, 2, 4]        # union
     # A method below min_confidence does not vote.
-    weak_b = fuse(_result('forest', a, 0.5), _result('bending', b, 0.05))
+    weak_b = fuse(_result('forest', a, 0.5), _result('bending', b, 0.05), one)
     assert weak_b.mask[0].tolist() == [1, 1, 1, 4, 4, 4]
     assert weak_b.details['weights'] == (0.5, 0.0)
     # A method that found no path does not veto the other one's road.
-    empty = fuse(_result('forest', a, 0.2), _result('bending', np.zeros_like(b), 0.9))
+    empty = fuse(_result('forest', a, 0.2), _result('bending', np.zeros_like(b), 0.9), one)
     assert empty.mask[0].tolist() == [1, 1, 1, 4, 4, 4]
     assert empty.details['weights'] == (0.2, 0.0)
     # The bending mask is weighted by its vanishing-point confidence when that is higher
@@ -152,7 +153,7 @@ def test_fusion_rule_confident_method_wins_agreement_is_kept():
                           vp3=np.array([0.0, 1.0, 0.0]), vps=np.eye(3),
                           segment_vp=np.zeros(0, int), confidence=0.9)
     manhattan = dataclasses.replace(_result('bending', b, 0.05), vanishing=vps)
-    by_vp = fuse(_result('forest', a, 0.5), manhattan)
+    by_vp = fuse(_result('forest', a, 0.5), manhattan, one)
     assert by_vp.details['weights'] == (0.5, 0.9)
     assert by_vp.mask[0].tolist() == [0, 0, 1, 2, 2, 4]
     # bending_weight scales the bending vote.

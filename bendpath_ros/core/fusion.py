@@ -12,7 +12,10 @@ method's ``confidence`` is the confidence of its *slope* (Eq. 31-33), while its 
 rests on the Manhattan vanishing points and angle projections, so on a scene with a
 clear Manhattan structure the mask deserves the vanishing-point confidence even when the
 slope evidence is weak.  (Measured: with ``c_bending`` alone, auto lost 0.09 IoU to
-bending on generated plank paths; with the max it loses 0.05 and nothing on ycor-dev.)
+bending on generated plank paths; with the max it loses 0.04.)  ``bending_weight = 0.75``
+was chosen on ycor-dev (trails, where bending's masks are poor) together with 30
+generated plank-path frames (where they are good): 1.0 costs 0.006 IoU on ycor-dev for
++0.017 on the plank paths, 0.5 gains nothing over 0.75 on either.
 So where the two agree the pixel is path, where they disagree the more confident method
 wins, and with equal weights the union is kept.  A method whose confidence is below
 ``min_confidence`` does not vote, nor does a method that found no path pixel at all (its
@@ -42,7 +45,7 @@ from bendpath_ros.core.types import PATH_LABELS, Label, SceneUnderstanding
 class FusionConfig:
     """Weights of the ``auto`` fusion rule."""
 
-    bending_weight: float = field(default=1.0, metadata={
+    bending_weight: float = field(default=0.75, metadata={
         'description': 'multiplier of the bending confidence in the vote', 'range': (0.0, 10.0)})
     min_confidence: float = field(default=0.15, metadata={
         'description': 'a method below this confidence does not vote', 'range': (0.0, 1.0)})
