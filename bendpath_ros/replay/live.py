@@ -26,7 +26,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bendpath_ros.bags.reader import ImageBag
+from bendpath_ros.bags.reader import COMPRESSED_TYPE, ImageBag
 from bendpath_ros.replay.processes import NodeProcess, ros_environment
 from bendpath_ros.replay.recorder import Received
 
@@ -200,6 +200,9 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
     env = ros_environment(domain_id, log_dir)
     os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR')})
     bag = ImageBag(bag_path, topic)
+    perceive_params = dict(perceive_params or {})
+    if bag.msgtype == COMPRESSED_TYPE:  # played on image/compressed: perceive must listen
+        perceive_params.setdefault('subscribe_compressed', True)
     run = LiveRun()
     nodes = {
         'perceive': NodeProcess('perceive', env, work_dir / 'perceive.log',
