@@ -1,6 +1,7 @@
 """Tests of line-segment detection and segment geometry (Eq. 1, 4-8, 13)."""
 
 import math
+import threading
 
 import cv2
 import numpy as np
@@ -187,7 +188,7 @@ class _FakeFLD:
 
 
 def test_detector_fallback_and_clear_error(monkeypatch):
-    monkeypatch.setattr(lines_mod, '_DETECTORS', {})
+    monkeypatch.setattr(lines_mod, '_LOCAL', threading.local())
     monkeypatch.delattr(cv2, 'createLineSegmentDetector', raising=False)
     monkeypatch.delattr(cv2, 'ximgproc', raising=False)
     with pytest.raises(RuntimeError, match='no line segment detector'):

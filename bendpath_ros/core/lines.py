@@ -18,6 +18,7 @@ References
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, field
 
 import cv2
@@ -104,16 +105,20 @@ class LineConfig:
 
 # --------------------------------------------------------------------------- detection
 
-_DETECTORS: dict[tuple, object] = {}
+_LOCAL = threading.local()
 
 
 def _detector(scale: float, quant: float = 2.0, refine: bool = True):
-    """Return a cached LSD (or FLD fallback) instance; raise RuntimeError if none exists."""
+    """Return a cached LSD (or FLD fallback) instance; raise RuntimeError if none exists.
+
+    The cache is per thread (an OpenCV detector object is not shared between threads).
+    """
+    cache = _LOCAL.__dict__.setdefault('detectors', {})
     key = (scale, quant, refine)
-    if key in _DETECTORS:
-        return _DETECTORS[key]
-    if len(_DETECTORS) > 32:  # many image sizes: keep the cache bounded
-        _DETECTORS.clear()
+    if key in cache:
+        return cache[key]
+    if len(cache) > 32:  # many image sizes: keep the cache bounded
+        cache.clear()
     errors = []
     det = None
     if hasattr(cv2, 'createLineSegmentDetector'):
@@ -135,7 +140,7 @@ def _detector(scale: float, quant: float = 2.0, refine: bool = True):
             'no line segment detector in this OpenCV build (%s): need LSD '
             '(cv2.createLineSegmentDetector, OpenCV >= 4.5.1) or cv2.ximgproc '
             '(opencv-contrib). %s' % (cv2.__version__, '; '.join(errors)))
-    _DETECTORS[key] = det
+    cache[key] = det
     return det
 
 
