@@ -6,6 +6,12 @@ bending clusters (Table 1), sub-clusters (Table 2), sub-cluster-pairs (Eq. 16-24
 combinations (Eq. 25-30), Manhattan surfaces, sloping gradient (Eq. 31-33, Table 3) and
 the 3D reconstruction (Eq. 34-53), then paints the label mask of ``design.md``.
 
+Beyond the paper (documented where they are made): the floor is bounded by the path edges
+that the ends of the transverse boards trace (T-junctions of boards and edges are no
+angle projections), a farther board plane becomes a bending surface, side walls are the
+wedges from the MVP between the floor edge and the outermost rail, and without any floor
+evidence the floor wedge comes from the receding MVP segments below the MVP.
+
 Methods are looked up in :data:`METHODS` (``name -> callable(image, config)``), so other
 methods (``'forest'``, ``'auto'``) register themselves with :func:`register_method`
 without touching this module.  Until an ``'auto'`` method is registered, ``'auto'`` runs

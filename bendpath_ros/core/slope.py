@@ -27,17 +27,30 @@ stage could determine it, else ``SlopeConfig.focal_frac * max(H, W)``.
 
 Dominant slope of a frame
 -------------------------
-Candidate vanishing points are (a) the ``Psi`` of the bending surfaces (Eq. 32) and (b)
-intersections of pairs of *free* receding segments (converging to no layout vanishing
-point) from opposite sides of the MVP-VP3 vanishing line that meet on that line (the
-orientation constraint Eq. 30: planes rotated about the VP2 axis have their vanishing
-points on it).  (b) keeps the estimate alive where the bending angle projections are
-hidden (a down-slope seen over its crest shows only its fence rails).  Every candidate
-votes its ``G`` with its support (pixels of segment length; surfaces additionally weighted
-by :attr:`SlopeConfig.surface_weight`), and the dominant slope is the centre of the
-heaviest window of width :attr:`SlopeConfig.vote_window_rad` (support-weighted mode).
-The frame counts as horizontal (``G = 0``) when that window holds less than
-:attr:`SlopeConfig.min_support_px`.
+1. The near plane.  The MVP of the vanishing point stage is fitted to every structure of
+   the scene; the slope is relative to the surface the robot stands on.  Its vanishing
+   point is taken from the path edges traced by the ends of the transverse boards
+   (:func:`board_edge_planes`), else from the segments nearly converging to the MVP
+   (:func:`refine_mvp`).
+2. Candidates for sloped planes, each with a support in pixels of segment length:
+   (a) the ``Psi`` of the bending surfaces (Eq. 32, weight x
+   :attr:`SlopeConfig.surface_weight`); (b) a farther board plane (its board ends x
+   :attr:`SlopeConfig.board_end_weight_px`); (c) intersections of pairs of free receding
+   segments from opposite sides of the MVP-VP3 vanishing line whose ray lies near the
+   plane of the MVP and VP3 rays (Eq. 30: planes rotated about the VP2 axis have their
+   vanishing points there) — these keep the estimate alive where the bending angle
+   projections are hidden (a down-slope seen over its crest shows only its fence rails).
+   (a) and (c) are scored by :func:`consensus`: ``min(left, right)`` support of the free
+   segments that fit the candidate and miss the near plane's vanishing point by
+   :attr:`SlopeConfig.rival_margin_rad`.  Candidates within the dead band are dropped.
+3. :func:`dominant_slope`: the best-supported candidate wins when its support reaches
+   :attr:`SlopeConfig.min_side_support_px` (G = support-weighted mean of the candidates
+   near it); otherwise the frame is horizontal (``G = 0``, ``maintain``).
+
+Measured (``python -m bendpath_ros.evaluation.bending_slope``): the two estimators of G
+agree to a few hundredths of a degree on the generated scenes (Psi lies near the image
+centre column, the pitch is small), so Eq. 33 with ``D = f`` is not what limits the
+slope accuracy; finding ``Psi`` is.
 """
 
 from __future__ import annotations
