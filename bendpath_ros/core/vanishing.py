@@ -76,7 +76,7 @@ class VanishingConfig:
         'description': 'hypotheses are scored on this many longest segments (time bound); '
                        'refinement and labels use all max_segments',
         'range': (2, 5000)})
-    hyp_top_segments: int = field(default=32, metadata={
+    hyp_top_segments: int = field(default=24, metadata={
         'description': 'all pairs of this many longest segments become hypotheses',
         'range': (2, 200)})
     hyp_random_pairs: int = field(default=300, metadata={
