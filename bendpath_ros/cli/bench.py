@@ -43,7 +43,9 @@ real ones.  --scaling adds the growth with image size (320x240 to 1920x1080) and
 number of segments (100 to 5000).  If bendpath_ros.core.pipeline exists, understand() is
 timed as well (disable with --geometry-only).  Wall time is what a camera loop sees;
 CPU time of the thread (time.thread_time) is reported beside it because it is much less
-inflated when other processes share the cores; the --scaling tables use CPU time.
+inflated when other processes share the cores; the --scaling tables use CPU time.  The
+"best-of-repeat" column is the median over frames of each frame's fastest repeat (wall),
+the usual estimate of the uncontended cost.
 """
 
 SCALING_SIZES = ((320, 240), (640, 480), (1024, 576), (1280, 720), (1920, 1080))
@@ -129,8 +131,14 @@ def time_geometry(images: Sequence[np.ndarray], repeat: int,
             n_seg.append(len(seg))
             n_pairs.append(len(ap))
             n_manh.append(int(np.sum(ap.manhattan)))
+    reps = max(1, repeat)
+
+    def best(v):  # per-frame minimum over the repeats, median over frames (timeit style)
+        return float(np.median(np.asarray(v).reshape(reps, -1).min(axis=0)))
+
     return {'stages_ms': {k: _stats(v) for k, v in ms.items()},
             'stages_cpu_ms': {k: _stats(v) for k, v in cpu.items()},
+            'stages_best_ms': {k: best(v) for k, v in ms.items()},
             'segments_per_frame': float(np.median(n_seg)),
             'corner_pairs_per_frame': float(np.median(n_pairs)),
             'manhattan_pairs_per_frame': float(np.median(n_manh)),
@@ -237,15 +245,15 @@ def time_size_scaling(repeat: int, count: int) -> list[dict]:
 
 def _fmt_table(title: str, res: dict) -> str:
     lines = [f'### {title}  ({res["frames"]} frames x {res["repeat"]}, '
-             f'{res["size"][0]}x{res["size"][1]})', '',
-             '| stage | median ms | p95 ms | median CPU ms | p95 CPU ms |',
-             '|---|---:|---:|---:|---:|']
+             f'{res["size"][0]}x{res["size"][1]}, load average {os.getloadavg()[0]:.1f})', '',
+             '| stage | median ms | p95 ms | median CPU ms | p95 CPU ms | best-of-repeat ms |',
+             '|---|---:|---:|---:|---:|---:|']
     for k, v in res['stages_ms'].items():
         c = res['stages_cpu_ms'][k]
         lines.append(f'| {k} | {v["median"]:.2f} | {v["p95"]:.2f} | {c["median"]:.2f} | '
-                     f'{c["p95"]:.2f} |')
+                     f'{c["p95"]:.2f} | {res["stages_best_ms"][k]:.2f} |')
     for k, v in res.get('pipeline', {}).items():
-        lines.append(f'| {k} | {v["median"]:.2f} | {v["p95"]:.2f} | | |')
+        lines.append(f'| {k} | {v["median"]:.2f} | {v["p95"]:.2f} | | | |')
     lines.append('')
     lines.append(f'segments/frame {res["segments_per_frame"]:.0f}, corner pairs/frame '
                  f'{res["corner_pairs_per_frame"]:.0f} (Manhattan '
