@@ -62,6 +62,8 @@ class ForestConfig:
 
     work_width: int = field(default=256, metadata={
         'description': 'width of the downscaled working image (px)', 'range': (32, 4096)})
+    smooth_upscale: bool = field(default=True, metadata={
+        'description': 'scale the road outline up bilinearly instead of nearest-neighbour'})
     vp_source: str = field(default='road', metadata={
         'description': "P1: 'road' (texture vote, beyond the paper) or 'manhattan' (MVP)"})
     use_colour: bool = field(default=True, metadata={
@@ -280,6 +282,13 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
 
     labels = label_mask(road, contour)
     mask = cv2.resize(labels, (big_w, big_h), interpolation=cv2.INTER_NEAREST)
+    if cfg.smooth_upscale and (big_w, big_h) != (w, h):
+        # The road outline is scaled up bilinearly (smooth, sub-cell edges); the thin strip
+        # it gives up stays unclassified.
+        smooth = cv2.resize(road.astype(np.float32), (big_w, big_h),
+                            interpolation=cv2.INTER_LINEAR) >= 0.5
+        mask[smooth] = Label.PATH_FLOOR
+        mask[~smooth & (mask == Label.PATH_FLOOR)] = Label.UNCLASSIFIED
     outline = _largest_contour(road) * np.array([sx, sy])
     surfaces = ()
     if len(outline) >= 3:
