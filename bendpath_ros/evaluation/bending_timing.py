@@ -5,7 +5,8 @@ scenes come from :func:`bendpath_ros.core.synthetic.random_spec`; every frame is
 understood ``--repeat`` times single-threaded (``cv2.setNumThreads(1)``) and the stage
 times of :attr:`SceneUnderstanding.timings_ms` are summarised, with the geometry core
 (lines, vanishing points, angle projections) beside the bending stages and the whole call
-measured from outside.
+measured from outside, wall and CPU time of the thread (``time.thread_time``, not
+inflated when other processes share the cores).
 """
 
 from __future__ import annotations
@@ -35,11 +36,13 @@ def main(argv=None) -> int:
     understand(images[0], 'bending')                      # warm-up (imports, caches)
     stages: dict[str, list[float]] = {}
     total: list[float] = []
+    cpu: list[float] = []
     for _ in range(args.repeat):
         for img in images:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             r = understand(img, 'bending')
             total.append((time.perf_counter() - t0) * 1e3)
+            cpu.append((time.thread_time() - c0) * 1e3)
             for k, v in r.timings_ms.items():
                 stages.setdefault(k, []).append(float(v))
     geometry = ('lines', 'vanishing', 'angle_projections')
@@ -50,6 +53,7 @@ def main(argv=None) -> int:
                                                   if k not in geometry and 'sum' not in k],
                                                  axis=0))
     stages['understand() total'] = total
+    stages['understand() CPU time'] = cpu
     rows = {k: (float(np.median(v)), float(np.percentile(v, 95))) for k, v in stages.items()}
     print(f'640x480, {args.frames} generated frames x {args.repeat}, single thread, '
           f'n={n}')
