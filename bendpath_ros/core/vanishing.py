@@ -289,8 +289,9 @@ def _refit(lines: np.ndarray, mid: np.ndarray, length: np.ndarray, v0: np.ndarra
     tx = v0[:, 0, None] - v0[:, 2, None] * mid[None, :, 0]
     ty = v0[:, 1, None] - v0[:, 2, None] * mid[None, :, 1]
     d2 = np.maximum(tx * tx + ty * ty, 1e-12)
-    wgt = np.where(mask, (length ** power)[None, :] / d2, 0.0)
-    a = np.einsum('kn,ni,nj->kij', wgt, lines, lines)
+    lw = length if power == 1.0 else length ** power
+    wgt = np.where(mask, lw[None, :] / d2, 0.0)
+    a = (lines.T[None, :, :] * wgt[:, None, :]) @ lines     # (K, 3, 3) = sum w l l^T
     _, vecs = np.linalg.eigh(a)
     v = vecs[:, :, 0]
     # keep the sign of the previous estimate (homogeneous points are sign-free anyway)
