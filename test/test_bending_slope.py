@@ -142,3 +142,70 @@ def test_reconstruction_rotates_with_the_slope_eq48_53(slope_deg):
     assert np.sign(rise) == np.sign(slope_deg)
     angle = np.arctan2(rise, far_edge[2] - near_edge[2])
     assert angle == pytest.approx(np.deg2rad(slope_deg), abs=1e-9)
+
+
+def _edge_boards(vp, y_rows, half_width_at, x_c=320.0):
+    """Transverse boards between two edges meeting at ``vp``: (len(y_rows), 4)."""
+    out = []
+    for y in y_rows:
+        half = half_width_at * (y - vp[1])
+        out.append([x_c - half, y, x_c + half, y])
+    return np.array(out, float)
+
+
+def test_board_edge_planes_recover_near_and_far_vanishing_points():
+    from bendpath_ros.core.slope import board_edge_planes
+
+    near_vp = np.array([320.0, 200.0])
+    far_vp = np.array([320.0, 120.0])
+    near = _edge_boards(near_vp, np.linspace(470, 262, 12), 0.9)
+    # The far plane starts where the near one ends (row 262, half width 0.9 * 62).
+    k = 0.9 * 62 / (262 - far_vp[1])
+    far = _edge_boards(far_vp, np.linspace(250, 170, 6), k)
+    clutter = np.array([[20.0, 90, 200, 92], [400, 30, 630, 31]])
+    planes = board_edge_planes(np.concatenate([near, far, clutter]), (480, 640))
+    assert len(planes) == 2
+    np.testing.assert_allclose(planes[0].vp[:2], near_vp, atol=0.5)
+    np.testing.assert_allclose(planes[1].vp[:2], far_vp, atol=1.0)
+    assert planes[0].n_left >= 10 and planes[1].n_right >= 5
+    g = slope_rays(planes[1].vp[None], planes[0].vp, np.array([1.0, 0, 0]), F, C)[0]
+    assert g > 0                                  # far vanishing point higher: uphill
+    assert board_edge_planes(clutter, (480, 640)) == []
+
+
+def test_refine_mvp_moves_to_the_receding_segments():
+    from bendpath_ros.core.slope import refine_mvp
+
+    true = np.array([330.0, 190.0])
+    segs = []
+    for x0 in (40.0, 120.0, 520.0, 600.0):
+        for t0, t1 in ((0.2, 0.4), (0.5, 0.7)):
+            p = np.array([x0, 470.0])
+            a, b = p + t0 * (true - p), p + t1 * (true - p)
+            segs.append([*a, *b])
+    mvp, support = refine_mvp(np.array(segs), np.array([320.0, 200.0, 1.0]),
+                              np.array([0.0, 1.0, 0.0]))
+    np.testing.assert_allclose(mvp[:2] / mvp[2], true, atol=0.5)
+    assert support > 100
+
+
+def test_sloped_vp_candidates_find_psi_and_ignore_the_near_plane():
+    from bendpath_ros.core.slope import sloped_vp_candidates
+
+    mvp = np.array([320.0, 200.0, 1.0])
+    psi = np.array([320.0, 120.0])
+    segs = []
+    for x0 in (60.0, 580.0):
+        p = np.array([x0, 300.0])
+        segs.append([*(p + 0.3 * (psi - p)), *(p + 0.6 * (psi - p))])       # sloped rails
+        q = np.array([x0, 470.0])
+        segs.append([*(q + 0.2 * (mvp[:2] - q)), *(q + 0.5 * (mvp[:2] - q))])  # near edges
+    segs = np.array(segs)
+    found, slope, score = sloped_vp_candidates(segs, np.ones(len(segs), bool), mvp,
+                                               np.array([1.0, 0, 0]), np.array([0.0, 1, 0]),
+                                               (480, 640), F)
+    best = int(np.argmax(score))
+    np.testing.assert_allclose(found[best, :2] / found[best, 2], psi, atol=0.5)
+    expected = np.arctan((C[1] - 120) / F) - np.arctan((C[1] - 200) / F)   # elevations
+    assert slope[best] == pytest.approx(expected, abs=1e-6)
+    assert score[best] > 0
