@@ -87,6 +87,15 @@ class Rig:
                 return
         raise AssertionError('advise did not leave its start-up fail-safe')
 
+    def wait_motion(self, expected: str) -> None:
+        """Wait until the newest motion is ``expected``.
+
+        A motion has no stamp, and after a timeout the node also publishes on its own, so
+        the newest motion (not a count) is what the tests check.
+        """
+        self.probe.spin_until(lambda: self.motion and self.motion[-1].data == expected, 20,
+                              f'motion {expected!r}', self.node)
+
     def answer(self):
         """Return the advice that answered the last slope."""
         if not self.advisory:
@@ -136,14 +145,14 @@ def test_table3_in_the_live_node(advisory):
     assert advisory.answer().header.frame_id == 'base_link'
     assert 0.2 - 1e-9 <= v0 <= 0.5 + 1e-9  # between safe_speed and cruise_speed
     advisory.slopes([0.1] * 5)
-    assert advisory.motion[-1].data == 'accelerate'
+    advisory.wait_motion('accelerate')
     up = speed(advisory.answer())
     assert up == pytest.approx(v0 + 5 * 0.5 / RATE)  # gain*G = 0.5 m/s^2 for 5 steps
     advisory.slopes([-0.1] * 5)
-    assert advisory.motion[-1].data == 'brake'
+    advisory.wait_motion('brake')
     assert speed(advisory.answer()) == pytest.approx(up - 5 * 0.5 / RATE)
     advisory.slopes([0.01] * 3)  # inside the dead band
-    assert [m.data for m in advisory.motion[-3:]] == ['maintain'] * 3
+    advisory.wait_motion('maintain')
     assert speed(advisory.answer()) == pytest.approx(v0)
 
 
@@ -159,20 +168,24 @@ def test_timeout_brakes_and_slopes_recover(advisory):
     braking = [speed(m) for m in advisory.advice[n:]]
     assert all(b <= a + 1e-9 for a, b in zip(braking[:-1], braking[1:], strict=True))
     assert braking[-1] == pytest.approx(0.2)  # safe_speed, not below
-    assert advisory.motion[-1].data == 'brake'
-    advisory.slopes([0.1, 0.1])  # recover_count = 2
-    assert advisory.motion[-2].data == 'brake' and advisory.motion[-1].data == 'accelerate'
+    advisory.wait_motion('brake')
+    advisory.slopes([0.1])  # recover_count = 2: still braking (recovering 1/2)
+    assert speed(advisory.answer()) == pytest.approx(0.2)
+    advisory.status(lambda lvl, m, v: 'recovering (1/2' in m, 'recovering in diagnostics')
+    advisory.slopes([0.1])
+    advisory.wait_motion('accelerate')
+    assert speed(advisory.answer()) == pytest.approx(0.2 + 0.5 / RATE)
     advisory.status(lambda lvl, m, v: lvl == 0, 'healthy again')
 
 
 def test_nan_and_low_confidence_brake(advisory):
     advisory.slopes([0.0] * 2)
     advisory.slopes([math.nan])
-    assert advisory.motion[-1].data == 'brake'
+    advisory.wait_motion('brake')
     advisory.status(lambda lvl, m, v: 'slope is nan' in m, 'NaN reason')
     advisory.slopes([0.0] * 2)
     advisory.slopes([0.2], confidence=0.05)
-    assert advisory.motion[-1].data == 'brake'
+    advisory.wait_motion('brake')
     advisory.status(lambda lvl, m, v: 'confidence 0.05' in m, 'confidence reason')
 
 
