@@ -49,11 +49,11 @@
     #     # hard cap on the number of segments returned (longest kept) [0, 20000]
     #     max_segments: 600
     #     # working resolution of LSD: max(H, W) is brought down to this (LSD Gaussian subsampling, INTER_AREA beyond lsd_scale); bounds the time of any input size [32, 8192]
-    #     max_side: 256
+    #     max_side: 640
     #     # segments shorter than this (full-resolution pixels) are dropped [0.0, 1000.0]
     #     min_length: 8.0
     #     # smallest Gaussian subsampling factor LSD applies itself (OpenCV default 0.8); larger reductions are done by INTER_AREA first [0.1, 1.0]
-    #     lsd_scale: 0.4
+    #     lsd_scale: 0.8
     #     # LSD gradient quantisation bound; larger ignores weak gradients and runs faster (OpenCV default 2.0) [0.5, 20.0]
     #     lsd_quant: 4.0
     #     # the longest segments found at the working resolution are re-fitted to the full-resolution edge (sub-pixel); 0 disables [0, 5000]
@@ -70,7 +70,7 @@
     #     # hypotheses are scored on this many longest segments (time bound); refinement and labels use all max_segments [2, 5000]
     #     score_segments: 150
     #     # all pairs of this many longest segments become hypotheses [2, 200]
-    #     hyp_top_segments: 32
+    #     hyp_top_segments: 24
     #     # extra hypotheses from length-weighted random pairs (seeded) [0, 5000]
     #     hyp_random_pairs: 300
     #     # seed of the random pair sampler (results are deterministic) [0, 2147483647]
@@ -206,6 +206,8 @@
     #     board_min_inliers: 4
     #     # a farther board plane is accepted when its vanishing point is within this fraction of the width of the vertical through the near one (Eq. 30) [0.0, 1.0]
     #     board_vp_x_tol_frac: 0.03
+    #     # with a near board plane, only free segments whose rows lie within this multiple of the distance from its vanishing point row to its farthest board (plus 2 % of the height) vote for sloped planes; 0 = no restriction [0.0, 100.0]
+    #     far_band_factor: 1.5
     #     # vote weight (pixels) per board end of a farther board plane [0.0, 1000.0]
     #     board_end_weight_px: 20.0
     #     # nearest transverse boards used (pairs <= square / 2) [2, 1000]
