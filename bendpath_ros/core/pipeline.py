@@ -460,6 +460,13 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
     else:
         mvp_ref, mvp_support = refine_mvp(seg, van.mvp, van.vp3, cfg.slope)
     free = (seg_vp != 1) & (seg_vp != 2)
+    if planes and cfg.slope.far_band_factor > 0:
+        # A sloped section starts where the near plane's boards end: its structures are at
+        # least that deep, so they lie near the vanishing point's row (rope sags and near
+        # rails elsewhere in the image only mimic a slope).
+        y0 = float(planes[0].vp[1])
+        band = cfg.slope.far_band_factor * (planes[0].y_range[0] - y0) + 0.02 * shape[0]
+        free &= np.abs(g.seg_mid(seg)[:, 1] - y0) <= band
     psi, sl, score = sloped_vp_candidates(seg, free, mvp_ref, van.vp2, van.vp3, shape,
                                           van.focal_px, cfg.slope)
     s_psi = np.array([pairs.psi[int(cand[k])] for k in kept]).reshape(-1, 3)

@@ -137,6 +137,12 @@ class SlopeConfig:
                        'this fraction of the width of the vertical through the near one '
                        '(Eq. 30)',
         'range': (0.0, 1.0)})
+    far_band_factor: float = field(default=1.5, metadata={
+        'description': 'with a near board plane, only free segments whose rows lie within '
+                       'this multiple of the distance from its vanishing point row to its '
+                       'farthest board (plus 2 % of the height) vote for sloped planes; '
+                       '0 = no restriction',
+        'range': (0.0, 100.0)})
     board_end_weight_px: float = field(default=20.0, metadata={
         'description': 'vote weight (pixels) per board end of a farther board plane',
         'range': (0.0, 1000.0)})
