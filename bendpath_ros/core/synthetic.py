@@ -451,9 +451,13 @@ def _sample(tex: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     rows = -(-n // cols)
     mu = np.zeros(rows * cols, np.float32)
     mv = np.zeros(rows * cols, np.float32)
-    # fixed-point wrap: exact for the power-of-two texture size, much faster than np.mod
-    mu[:n] = (np.asarray(u * 64.0, np.float32).astype(np.int64) & (_TEX * 64 - 1)) / 64.0
-    mv[:n] = (np.asarray(v * 64.0, np.float32).astype(np.int64) & (_TEX * 64 - 1)) / 64.0
+    # wrap into [0, _TEX] in float32 (remap's BORDER_WRAP then handles the last texel and
+    # an exact _TEX); much faster than np.mod, and keeps remap's fixed-point maps in range
+    inv, side = np.float32(1.0 / _TEX), np.float32(_TEX)
+    u = np.asarray(u, np.float32)
+    v = np.asarray(v, np.float32)
+    mu[:n] = u - np.floor(u * inv) * side
+    mv[:n] = v - np.floor(v * inv) * side
     out = cv2.remap(tex, mu.reshape(rows, cols), mv.reshape(rows, cols), cv2.INTER_LINEAR,
                     borderMode=cv2.BORDER_WRAP)
     return out.reshape(-1)[:n]
