@@ -15,7 +15,10 @@ slope evidence is weak.  (Measured: with ``c_bending`` alone, auto lost 0.09 IoU
 bending on generated plank paths; with the max it loses 0.04.)  ``bending_weight = 0.75``
 was chosen on ycor-dev (trails, where bending's masks are poor) together with 30
 generated plank-path frames (where they are good): 1.0 costs 0.006 IoU on ycor-dev for
-+0.017 on the plank paths, 0.5 gains nothing over 0.75 on either.
++0.017 on the plank paths, 0.5 gains nothing over 0.75 on either.  ``bending_gate = 0.3``
+(bending runs only below that forest confidence, on ~4% of ycor-dev frames) keeps the
+p95 time of ``auto`` near that of ``forest``; 0.5 would run it on ~19% of them for +0.014
+IoU on the plank paths and -0.004 on ycor-dev.
 So where the two agree the pixel is path, where they disagree the more confident method
 wins, and with equal weights the union is kept.  A method whose confidence is below
 ``min_confidence`` does not vote, nor does a method that found no path pixel at all (its
@@ -49,7 +52,7 @@ class FusionConfig:
         'description': 'multiplier of the bending confidence in the vote', 'range': (0.0, 10.0)})
     min_confidence: float = field(default=0.15, metadata={
         'description': 'a method below this confidence does not vote', 'range': (0.0, 1.0)})
-    bending_gate: float = field(default=0.5, metadata={
+    bending_gate: float = field(default=0.3, metadata={
         'description': 'the bending method runs only when the forest confidence is below '
                        'this (1 = always run both; bounds the time of auto)',
         'range': (0.0, 1.0)})
