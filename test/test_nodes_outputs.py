@@ -123,6 +123,19 @@ def test_flatten_and_rebuild_nested_configs():
         rebuild(PerceiveConfig(), {'subscribe_image': False})
 
 
+def test_mixed_tuple_fields_round_trip_as_double_arrays():
+    """(first, last, count) grids travel as ROS double arrays and come back typed."""
+    from bendpath_ros.core.pipeline import PipelineConfig
+    config = PipelineConfig()
+    specs = {s.name: s for s in flatten(config)}
+    grid = specs['forest.road_vp.grid_x']
+    assert grid.type == 8 and all(isinstance(v, float) for v in grid.default)
+    new = rebuild(config, {'forest.road_vp.grid_x': [0.2, 0.8, 16.0]})
+    assert new.forest.road_vp.grid_x == (0.2, 0.8, 16)
+    assert isinstance(new.forest.road_vp.grid_x[2], int)
+    assert new.lines == config.lines
+
+
 def _names(tree: dict, prefix: str = '') -> set[str]:
     out = set()
     for key, value in tree.items():

@@ -49,7 +49,8 @@ from bendpath_ros.core.bending.manhattan import (
 from bendpath_ros.core.bending.pairs import PairConfig, build_pairs
 from bendpath_ros.core.bending.subclusters import SubClusterConfig, assign_subclusters
 from bendpath_ros.core.bending.surfaces import SurfaceConfig, combine
-from bendpath_ros.core.fusion import understand_auto, understand_forest_method
+from bendpath_ros.core.forest import ForestConfig
+from bendpath_ros.core.fusion import FusionConfig, understand_auto, understand_forest_method
 from bendpath_ros.core.lines import LineConfig, detect_segments
 from bendpath_ros.core.reconstruction import (
     ReconstructionInput,
@@ -61,12 +62,15 @@ from bendpath_ros.core.slope import (
     SlopeCandidates,
     SlopeConfig,
     board_edge_planes,
+    board_width_slope,
     consensus,
     dominant_slope,
+    far_band_segments,
     focal_length,
     refine_mvp,
     sloped_vp_candidates,
     surface_slopes,
+    with_board_width,
 )
 from bendpath_ros.core.types import Label, SceneUnderstanding, Surface
 from bendpath_ros.core.vanishing import (
@@ -137,6 +141,10 @@ class PipelineConfig:
         'description': 'sloping gradient and Table 3 motion (Eq. 31-33)'})
     bending: BendingConfig = field(default_factory=BendingConfig, metadata={
         'description': 'bending method choices'})
+    forest: ForestConfig = field(default_factory=ForestConfig, metadata={
+        'description': 'forest road method (seed 001: trunks, contour and evidence lines)'})
+    fusion: FusionConfig = field(default_factory=FusionConfig, metadata={
+        'description': 'auto method: confidence-weighted fusion of bending and forest'})
 
 
 #: Method name -> callable(image, config) -> SceneUnderstanding.
@@ -494,6 +502,14 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
                                                    np.full(len(b_sl), 2, np.int64),
                                                    np.ones(len(sl), np.int64)]))
     dom = dominant_slope(cands, van.confidence, cfg.slope)
+    board_width = None
+    if planes:
+        # Texture gradient of the transverse boards (slope.board_width_slope) decides when
+        # it has evidence; the far band is re-detected at full resolution.
+        far_seg = far_band_segments(image, planes[0], cfg.slope)
+        board_width = board_width_slope(np.concatenate([seg, far_seg]), planes[0], van.vp3,
+                                        van.vp2, shape, van.focal_px, cfg.slope)
+        dom = with_board_width(dom, board_width, van.confidence, cfg.slope)
     timer.lap('slope')
 
     surfaces = tuple(sorted(manh, key=lambda s: s.kind != 'overhead') + bending)
@@ -513,6 +529,7 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
         'combinations': combos,
         'slope_candidates': cands,
         'slope_support': dom.support,
+        'board_width_slope': board_width,
         'mvp_refined': mvp_ref,
         'mvp_refined_support': mvp_support,
         'board_planes': planes,

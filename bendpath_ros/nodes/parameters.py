@@ -75,10 +75,14 @@ def flatten(config: Any, prefix: str = '') -> list[ParamSpec]:
             continue
         meta = f.metadata or {}
         rng = meta.get('range')
-        specs.append(ParamSpec(name, list(value) if isinstance(value, tuple) else value,
-                               str(meta.get('description', f.name)),
-                               tuple(rng) if rng is not None else None,
-                               _ros_type(f.type, value)))
+        ros_type = _ros_type(f.type, value)
+        if isinstance(value, (tuple, list)):
+            # A mixed tuple such as (first, last, count) travels as a double array; rebuild()
+            # gives each element its original Python type back.
+            value = [float(v) for v in value] \
+                if ros_type == ParameterType.PARAMETER_DOUBLE_ARRAY else list(value)
+        specs.append(ParamSpec(name, value, str(meta.get('description', f.name)),
+                               tuple(rng) if rng is not None else None, ros_type))
     return specs
 
 
@@ -98,6 +102,15 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     return desc
 
 
+def _like(current: tuple, new: Any) -> tuple:
+    """Return ``new`` as a tuple whose elements have the types of ``current``'s elements."""
+    new = tuple(new)
+    if len(new) != len(current):
+        return new  # the dataclass validation reports the wrong length
+    return tuple(type(c)(v) if isinstance(c, (int, float)) and not isinstance(c, bool)
+                 else v for c, v in zip(current, new, strict=True))
+
+
 def rebuild(config: Any, values: Mapping[str, Any], prefix: str = '') -> Any:
     """Return a copy of ``config`` with the parameters in ``values`` replaced.
 
@@ -115,7 +128,7 @@ def rebuild(config: Any, values: Mapping[str, Any], prefix: str = '') -> Any:
         elif name in values:
             new = values[name]
             if isinstance(current, tuple):
-                new = tuple(new)
+                new = _like(current, new)
             elif isinstance(current, float) and isinstance(new, int) \
                     and not isinstance(new, bool):
                 new = float(new)
