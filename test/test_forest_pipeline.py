@@ -173,6 +173,27 @@ def test_auto_on_the_forest_scene_uses_the_forest_road():
     assert r.details['weights'][0] > 0
 
 
+def test_auto_runs_bending_for_the_slope_unless_gated(monkeypatch):
+    """Default gate 1: bending (the only slope source) runs even on a confident forest frame.
+
+    With the mask-only gate of 0.3 it is skipped on that frame, so the result has no slope.
+    """
+    from bendpath_ros.core import pipeline
+
+    calls = []
+    bending = pipeline.METHODS['bending']
+    monkeypatch.setitem(pipeline.METHODS, 'bending',
+                        lambda image, config: calls.append(1) or bending(image, config))
+    image = forest_scene()
+    assert understand_forest(image).confidence > 0.5
+    understand(image, 'auto')
+    assert calls == [1]
+    gated = dataclasses.replace(pipeline.PipelineConfig(),
+                                fusion=FusionConfig(bending_gate=0.3))
+    r = understand(image, 'auto', gated)
+    assert calls == [1] and r.slope_rad is None and r.motion is None
+
+
 def test_temporal_smoother_bridges_a_missing_frame_and_resets_on_size_change():
     s = RoadSmoother(TemporalConfig(alpha=0.5, threshold=0.5))
     road = np.zeros((10, 10), bool)

@@ -15,10 +15,16 @@ slope evidence is weak.  (Measured: with ``c_bending`` alone, auto lost 0.09 IoU
 bending on generated plank paths; with the max it loses 0.04.)  ``bending_weight = 0.75``
 was chosen on ycor-dev (trails, where bending's masks are poor) together with 30
 generated plank-path frames (where they are good): 1.0 costs 0.006 IoU on ycor-dev for
-+0.017 on the plank paths, 0.5 gains nothing over 0.75 on either.  ``bending_gate = 0.3``
-(bending runs only below that forest confidence, on ~4% of ycor-dev frames) keeps the
-p95 time of ``auto`` near that of ``forest``; 0.5 would run it on ~19% of them for +0.014
-IoU on the plank paths and -0.004 on ycor-dev.
++0.017 on the plank paths, 0.5 gains nothing over 0.75 on either.
+
+``bending_gate`` decides when the bending method runs at all.  The default, 1, runs it on
+every frame: the slope G and the Table 3 motion come only from the bending method, and the
+``advise`` node needs them on every frame (a gate of 0.3 left 95% of ycor-dev frames
+without a slope, so the advisor would sit in its fail-safe on trails).  Measured on every
+second ycor-dev frame (233): gate 1 -> path IoU 0.774, a slope on 133 frames, 38.5 ms CPU
+median per 640x480 frame; gate 0.3 -> IoU 0.779, a slope on 11 frames, 12.4 ms.  So 0.3 is
+the mask-only mode for users who do not need the slope (bending then runs only on the ~4%
+of frames where the forest confidence is below 0.3).
 So where the two agree the pixel is path, where they disagree the more confident method
 wins, and with equal weights the union is kept.  A method whose confidence is below
 ``min_confidence`` does not vote, nor does a method that found no path pixel at all (its
@@ -52,9 +58,10 @@ class FusionConfig:
         'description': 'multiplier of the bending confidence in the vote', 'range': (0.0, 10.0)})
     min_confidence: float = field(default=0.15, metadata={
         'description': 'a method below this confidence does not vote', 'range': (0.0, 1.0)})
-    bending_gate: float = field(default=0.3, metadata={
-        'description': 'the bending method runs only when the forest confidence is below '
-                       'this (1 = always run both; bounds the time of auto)',
+    bending_gate: float = field(default=1.0, metadata={
+        'description': 'the bending method (the only source of the slope) runs only when '
+                       'the forest confidence is below this; 1 = always (default), '
+                       '0.3 = mask-only mode, about 3x faster',
         'range': (0.0, 1.0)})
 
 
@@ -171,17 +178,19 @@ def understand_forest_method(image: np.ndarray, config) -> SceneUnderstanding:
 def understand_auto(image: np.ndarray, config) -> SceneUnderstanding:
     """Run the ``'auto'`` method: forest first, bending when needed, then :func:`fuse`.
 
-    The forest pipeline runs first (it is the cheaper one on outdoor frames).  When its
-    confidence reaches ``FusionConfig.bending_gate`` the bending method cannot change the
-    vote enough to matter for the mask and is skipped, which bounds the time of ``auto``;
-    then ``slope_rad`` / ``motion`` are None.  Otherwise the bending method runs on the
-    pipeline config and both are fused.
+    The forest pipeline runs first (it is the cheaper one on outdoor frames).  With
+    ``FusionConfig.bending_gate`` below 1 and the forest confidence at or above it, the
+    bending method cannot change the vote enough to matter for the mask and is skipped,
+    which bounds the time of ``auto``; then ``slope_rad`` / ``motion`` are None.
+    Otherwise (always with the default gate of 1) the bending method runs on the pipeline
+    config and both are fused.
     """
     from bendpath_ros.core.pipeline import METHODS  # the pipeline imports this module
 
     fcfg, ucfg = _configs(config)
     forest = understand_forest(image, fcfg)
     bending = None
-    if forest.confidence < ucfg.bending_gate and 'bending' in METHODS:
+    run_bending = ucfg.bending_gate >= 1.0 or forest.confidence < ucfg.bending_gate
+    if run_bending and 'bending' in METHODS:
         bending = METHODS['bending'](image, config)
     return fuse(forest, bending, ucfg)

@@ -92,7 +92,7 @@ def ablation_methods(base: ForestConfig | None = None, fusion: FusionConfig | No
     def auto(image: np.ndarray):
         forest = understand_forest(image, full)
         bending = None
-        if forest.confidence < fcfg.bending_gate:
+        if fcfg.bending_gate >= 1.0 or forest.confidence < fcfg.bending_gate:
             bending = understand(image, 'bending')
         return fuse(forest, bending, fcfg)
 
