@@ -46,6 +46,11 @@ def register(subparsers, name: str, summary: str) -> None:
                    help="perceive's pipeline method (default bending: the synthetic drive "
                    "is the bending paper's plank-and-fence scene; 'auto' is the node's "
                    'default)')
+    p.add_argument('--shm-segment-mib', type=int, default=32,
+                   help='Fast DDS shared-memory segment of every participant of the demo, '
+                   'MiB (default 32; 0 = Fast DDS default of 512 KiB, with which the '
+                   'megabyte images hold back the small reliable topics: p95 latency '
+                   'about 0.7 s instead of 60 ms)')
     p.add_argument('--domain-id', type=int, default=None,
                    help=f'ROS_DOMAIN_ID of the demo (default $BENDPATH_DEMO_DOMAIN_ID or '
                    f'{DEFAULT_DOMAIN_ID})')
@@ -78,6 +83,10 @@ def run(args) -> int:
         shutil.rmtree(out / name, ignore_errors=True)
     started = time.monotonic()
     method = {'method': args.method}
+    if args.shm_segment_mib < 0:
+        print('bendpath demo: error: --shm-segment-mib must be >= 0', file=sys.stderr)
+        return 2
+    args.shm_segment_mib = args.shm_segment_mib or None
 
     _say(f'[1/4] rendering the synthetic drive: {args.frames} frames '
          f'{args.width}x{args.height} (flat, up, flat, down, bend left, bend right)')
@@ -94,7 +103,8 @@ def run(args) -> int:
                         perceive_params={'publish_overlay': True,
                                          'qos_reliability': 'reliable', **method},
                         advise_params={'twist_stamped': True},
-                        record_overlay=True, progress=lambda s: _say(f'      {s}'))
+                        record_overlay=True, shm_segment_mib=args.shm_segment_mib,
+                        progress=lambda s: _say(f'      {s}'))
     except LiveRunError as err:
         print(f'bendpath demo: error: {err}', file=sys.stderr)
         return 1
@@ -141,8 +151,10 @@ def run(args) -> int:
 
     lines: list[str] = []
     say = lines.append
+    shm = (f'Fast DDS shared memory {args.shm_segment_mib} MiB' if args.shm_segment_mib
+           else 'Fast DDS default transports')
     say(report.format_summary(summary, f'live nodes over DDS (ROS_DOMAIN_ID={domain}, '
-                              f'perceive method {args.method!r})',
+                              f'perceive method {args.method!r}, {shm})',
                               live.perceive_counters))
     rss = ', '.join(f'{n} {v[0] / 1024:.0f} MiB' for n, v in live.rss_kib.items() if v)
     say(f'  resident memory at the end: {rss}')

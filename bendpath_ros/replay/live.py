@@ -4,8 +4,9 @@ Sequence of :func:`run_live`:
 
 1. start ``perceive`` and ``advise`` (:class:`~bendpath_ros.replay.processes.NodeProcess`)
    in a ``ROS_DOMAIN_ID`` of the caller's, discovery on this machine only;
-2. in this process, one rclpy context with one node that both plays and records, spun by
-   an executor thread;
+2. in this process, one rclpy context whose node plays and records the small topics,
+   and a second one (its own DDS participant) that records the image topics, each spun
+   by an executor thread (see :class:`_Participant` for why two);
 3. wait for the graph, never a fixed sleep: the recorder has matched every output
    topic's publisher, ``advise`` subscribes ``bendpath/slope`` and the player's image
    publisher has matched ``perceive``; then wait until ``advise`` has settled in its
@@ -27,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bendpath_ros.bags.reader import COMPRESSED_TYPE, ImageBag
-from bendpath_ros.replay.processes import NodeProcess, ros_environment
+from bendpath_ros.replay.processes import NodeProcess, ros_environment, write_fastdds_profile
 from bendpath_ros.replay.recorder import Received
 
 #: Topics recorded by default (relative; design.md names).
@@ -35,6 +36,8 @@ OUTPUT_TOPICS = ('bendpath/mask', 'bendpath/surfaces', 'bendpath/slope', 'cmd_ve
                  'bendpath/motion')
 OVERLAY_TOPIC = 'bendpath/overlay'
 DIAGNOSTICS_TOPIC = '/diagnostics'
+#: Small topics recorded by the player's own participant (the latency path).
+LIGHT_TOPICS = ('bendpath/slope', 'cmd_vel_advice', 'bendpath/motion', DIAGNOSTICS_TOPIC)
 
 
 class LiveRunError(RuntimeError):
@@ -144,6 +147,7 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
              perceive_cpus: set[int] | None = None,
              loop_rate_hz: float | None = None, loop_duration_s: float = 0.0,
              settle_s: float = 1.5, match_timeout_s: float = 40.0,
+             shm_segment_mib: int | None = None,
              progress: Callable[[str], None] | None = None) -> LiveRun:
     """Replay ``bag_path`` through the real nodes and record their outputs.
 
@@ -175,6 +179,11 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
         After the input ends, wait until no ``bendpath/slope`` arrived for this long.
     match_timeout_s : float
         Longest wait for discovery.
+    shm_segment_mib : int, optional
+        Give every participant of the run (nodes and this process) a Fast DDS shared-
+        memory segment of this size (:func:`~bendpath_ros.replay.processes.
+        write_fastdds_profile`); None keeps Fast DDS' default.  Takes effect in this
+        process only if no DDS participant was created in it before.
     progress : callable, optional
         Called with short status lines.
 
@@ -186,10 +195,6 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
     """
     import os
 
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-
     from bendpath_ros.replay.player import BagPlayer, wait_for
     from bendpath_ros.replay.recorder import TopicRecorder
 
@@ -197,8 +202,13 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
     work_dir = Path(work_dir)
     log_dir = work_dir / 'ros_log'
     log_dir.mkdir(parents=True, exist_ok=True)
-    env = ros_environment(domain_id, log_dir)
+    profile = None
+    if shm_segment_mib is not None:
+        profile = write_fastdds_profile(work_dir / 'fastdds_profile.xml', shm_segment_mib)
+    env = ros_environment(domain_id, log_dir, fastdds_profile=profile)
     os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR')})
+    if 'FASTRTPS_DEFAULT_PROFILES_FILE' in env:
+        os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = env['FASTRTPS_DEFAULT_PROFILES_FILE']
     bag = ImageBag(bag_path, topic)
     perceive_params = dict(perceive_params or {})
     if bag.msgtype == COMPRESSED_TYPE:  # played on image/compressed: perceive must listen
@@ -211,13 +221,14 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
                               advise_params_file),
     }
     run.logs = {name: proc.log_path for name, proc in nodes.items()}
-    context = Context()
-    rclpy.init(context=context, domain_id=int(domain_id))
-    executor = SingleThreadedExecutor(context=context)
-    node = rclpy.create_node('bendpath_replay', context=context)
-    executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
+    topics = tuple(record_topics) + ((OVERLAY_TOPIC,) if record_overlay else ()) \
+        + (DIAGNOSTICS_TOPIC,)
+    light = [t for t in topics if t in LIGHT_TOPICS]
+    heavy = [t for t in topics if t not in LIGHT_TOPICS]
+    participants = [_Participant('bendpath_replay', domain_id)]
+    if heavy:
+        participants.append(_Participant('bendpath_replay_images', domain_id))
+    node = participants[0].node
 
     def check_nodes() -> None:
         for name, proc in nodes.items():
@@ -226,9 +237,8 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
                                    f'{proc.log_tail()}')
 
     try:
-        topics = tuple(record_topics) + ((OVERLAY_TOPIC,) if record_overlay else ()) \
-            + (DIAGNOSTICS_TOPIC,)
-        recorder = TopicRecorder(node, topics)
+        recorder = _Recorders([TopicRecorder(node, light)] + (
+            [TopicRecorder(participants[1].node, heavy)] if heavy else []))
         player = BagPlayer(node, bag)
         say(f'waiting for perceive and advise (ROS_DOMAIN_ID={domain_id}) ...')
         deadline = time.monotonic() + match_timeout_s
@@ -301,11 +311,61 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
     finally:
         for name, proc in nodes.items():
             run.returncodes[name] = proc.stop()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-        spinner.join(timeout=5.0)
+        for participant in participants:
+            participant.close()
     return run
+
+
+class _Participant:
+    """An rclpy context with one node spun by its own executor thread (one DDS participant).
+
+    The image topics are recorded by a second participant: Fast DDS delivers a
+    participant's samples through one shared-memory port, and megabyte images queued
+    there held back the small reliable ``bendpath/slope`` / ``cmd_vel_advice`` samples
+    by up to a second (retransmitted after the port overflowed), which is not latency of
+    the nodes (measured: p95 image -> advice 700 ms with one participant, 40 ms with two).
+    """
+
+    def __init__(self, name: str, domain_id: int) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=int(domain_id))
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def close(self) -> None:
+        """Stop spinning, destroy the node, shut the context down."""
+        import rclpy
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        self.thread.join(timeout=5.0)
+
+
+class _Recorders:
+    """Several TopicRecorders (one per participant) seen as one."""
+
+    def __init__(self, parts) -> None:
+        self.parts = parts
+
+    @property
+    def types(self) -> dict[str, str]:
+        merged: dict[str, str] = {}
+        for part in self.parts:
+            merged.update(part.types)
+        return merged
+
+    def wait_until_matched(self, timeout: float = 0.0) -> list[str]:
+        return [t for part in self.parts for t in part.wait_until_matched(timeout)]
+
+    def snapshot(self) -> list[Received]:
+        return sorted((m for part in self.parts for m in part.snapshot()),
+                      key=lambda m: m.recv_ns)
 
 
 def _advice_settled(received: list[Received], topic: str) -> bool:

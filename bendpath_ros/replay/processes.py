@@ -31,8 +31,51 @@ def node_command(exe: str) -> list[str]:
     return [sys.executable, '-m', f'bendpath_ros.nodes.{exe}']
 
 
-def ros_environment(domain_id: int, log_dir: str | Path, base: dict | None = None) -> dict:
+#: Fast DDS XML profile with a larger shared-memory segment (``{segment}`` bytes).
+FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<!-- Written by bendpath_ros.replay: a shared-memory segment large enough for camera
+     images.  Fast DDS' default segment (512 KiB) cannot hold a 640x480 bgr8 frame; such
+     samples then hold back the small reliable topics of the same participant. -->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <transport_descriptors>
+    <transport_descriptor>
+      <transport_id>bendpath_shm</transport_id>
+      <type>SHM</type>
+      <segment_size>{segment}</segment_size>
+    </transport_descriptor>
+    <transport_descriptor>
+      <transport_id>bendpath_udp</transport_id>
+      <type>UDPv4</type>
+    </transport_descriptor>
+  </transport_descriptors>
+  <participant profile_name="bendpath_large_shm" is_default_profile="true">
+    <rtps>
+      <userTransports>
+        <transport_id>bendpath_shm</transport_id>
+        <transport_id>bendpath_udp</transport_id>
+      </userTransports>
+      <useBuiltinTransports>false</useBuiltinTransports>
+    </rtps>
+  </participant>
+</profiles>
+"""
+
+
+def write_fastdds_profile(path: str | Path, segment_mib: int) -> Path:
+    """Write :data:`FASTDDS_PROFILE` with a ``segment_mib`` MiB segment; return the path."""
+    if not 1 <= int(segment_mib) <= 1024:
+        raise ValueError(f'shared-memory segment must be 1..1024 MiB, got {segment_mib}')
+    path = Path(path)
+    path.write_text(FASTDDS_PROFILE.format(segment=int(segment_mib) * 1024 * 1024))
+    return path
+
+
+def ros_environment(domain_id: int, log_dir: str | Path, base: dict | None = None,
+                    fastdds_profile: str | Path | None = None) -> dict:
     """Environment of a ROS process confined to this machine and ``domain_id``.
+
+    ``fastdds_profile`` sets ``FASTRTPS_DEFAULT_PROFILES_FILE`` unless the environment
+    already names one (a user's own transport configuration wins).
 
     Raises
     ------
@@ -46,6 +89,8 @@ def ros_environment(domain_id: int, log_dir: str | Path, base: dict | None = Non
                ROS_LOG_DIR=str(log_dir), PYTHONUNBUFFERED='1', OMP_NUM_THREADS='1',
                OPENBLAS_NUM_THREADS='1')
     env.pop('ROS_STATIC_PEERS', None)
+    if fastdds_profile is not None:
+        env.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(fastdds_profile))
     return env
 
 
