@@ -319,11 +319,12 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
 class _Participant:
     """An rclpy context with one node spun by its own executor thread (one DDS participant).
 
-    The image topics are recorded by a second participant: Fast DDS delivers a
-    participant's samples through one shared-memory port, and megabyte images queued
-    there held back the small reliable ``bendpath/slope`` / ``cmd_vel_advice`` samples
-    by up to a second (retransmitted after the port overflowed), which is not latency of
-    the nodes (measured: p95 image -> advice 700 ms with one participant, 40 ms with two).
+    The image topics are recorded by a second participant so that their megabyte
+    samples and callbacks never queue in front of the small latency-critical ones
+    (``bendpath/slope``, ``cmd_vel_advice``).  What actually removed the latency spikes
+    seen in replays (p95 image -> advice about 750 ms) was the larger Fast DDS
+    shared-memory segment (``shm_segment_mib``, measured p95 38 ms); the split only keeps
+    the two kinds of traffic apart.
     """
 
     def __init__(self, name: str, domain_id: int) -> None:
