@@ -147,7 +147,7 @@ def run(args) -> int:
     cv2.imwrite(str(plot_path), report.slope_plot(
         records, cfg.slope_enter_rad, cfg.slope_exit_rad,
         title=f'bendpath demo: {made.frames} synthetic frames at {made.rate_hz:g} Hz, '
-              'live perceive + advise'))
+              f'live perceive ({args.method}) + advise'))
 
     lines: list[str] = []
     say = lines.append
