@@ -209,3 +209,81 @@ def test_sloped_vp_candidates_find_psi_and_ignore_the_near_plane():
     expected = np.arctan((C[1] - 120) / F) - np.arctan((C[1] - 200) / F)   # elevations
     assert slope[best] == pytest.approx(expected, abs=1e-6)
     assert score[best] > 0
+
+
+def _plank_path(spec, slope_deg, start_m, z_end=20.0, pitch_m=0.3, width_m=1.6,
+                occlude=True):
+    """Board segments ``(N, 4)`` of a pinhole-projected plank path (flat, then sloped).
+
+    Boards every ``pitch_m`` from 2.5 m; beyond ``start_m`` the ground rises by
+    ``(z - start) tan(G)``.  With ``occlude`` a board hidden behind the crest (the line of
+    sight passes below the crest: its image row is below the crest row) is left out.
+    """
+    cam = camera_of(spec)
+    g = np.deg2rad(slope_deg)
+    # Boards are spaced along the surface: arc length -> (Y, Z).
+    s = np.arange(2.5, z_end, pitch_m)
+    z = np.where(s <= start_m, s, start_m + (s - start_m) * np.cos(g))
+    y = np.where(s <= start_m, 0.0, (s - start_m) * np.sin(g))
+    left = cam.project(np.stack([np.full_like(z, -width_m / 2), y, z], axis=1))
+    right = cam.project(np.stack([np.full_like(z, width_m / 2), y, z], axis=1))
+    seg = np.concatenate([left, right], axis=1)
+    keep = np.all(np.isfinite(seg), axis=1) & (seg[:, 2] - seg[:, 0] >= 8.0)
+    if occlude and g < 0:
+        crest_row = cam.project(np.array([[0.0, 0.0, start_m]]))[0, 1]
+        keep &= (s <= start_m) | (seg[:, 1] < crest_row)
+    return seg[keep]
+
+
+def _board_width(spec, seg):
+    from bendpath_ros.core.slope import board_edge_planes, board_width_slope
+
+    shape = (spec.height, spec.width)
+    planes = board_edge_planes(seg, shape)
+    assert planes, 'the near board plane must be found'
+    return board_width_slope(seg, planes[0], _vp(spec, [0, 1, 0]), _vp(spec, [1, 0, 0]),
+                             shape, spec.focal_px)
+
+
+@pytest.mark.parametrize('slope_deg,start_m', [(8.0, 8.0), (4.0, 6.0), (-4.0, 7.0),
+                                               (11.0, 12.0)])
+def test_board_width_slope_recovers_the_far_plane_gradient(slope_deg, start_m):
+    spec = SceneSpec(focal_px=520.0, pitch_rad=0.1)
+    seg = _plank_path(spec, slope_deg, start_m)
+    clutter = np.array([[10.0, 60, 300, 61], [350, 20, 630, 22]])   # treeline, canopy edge
+    bw = _board_width(spec, np.concatenate([seg, clutter]))
+    assert bw.kind == 'far'
+    assert bw.slope_rad == pytest.approx(np.deg2rad(slope_deg), abs=np.deg2rad(1.0))
+    far_row = _vp(spec, [0, np.sin(np.deg2rad(slope_deg)), np.cos(np.deg2rad(slope_deg))])
+    assert bw.horizon_row == pytest.approx(far_row[1] / far_row[2], abs=6.0)
+
+
+def test_board_width_slope_keeps_a_flat_path_flat():
+    spec = SceneSpec(focal_px=480.0, pitch_rad=0.12)
+    seg = _plank_path(spec, 0.0, 8.0)
+    bw = _board_width(spec, seg)
+    assert bw.kind in ('far', 'none')
+    assert bw.slope_rad is None or abs(bw.slope_rad) < np.deg2rad(1.0)
+
+
+def test_board_width_slope_sees_a_crest_of_a_hidden_down_slope():
+    spec = SceneSpec(focal_px=520.0, pitch_rad=0.1)
+    seg = _plank_path(spec, -12.0, 7.0)
+    bw = _board_width(spec, seg)
+    assert bw.kind == 'crest'
+    # The bound: the crest ray's depression below the near plane, a down-slope steeper
+    # than it hides itself.
+    delta = np.arctan(spec.camera_height_m / 7.0)
+    assert bw.slope_rad == pytest.approx(-delta, abs=np.deg2rad(1.0))
+    assert np.deg2rad(-12.0) <= bw.slope_rad < -np.deg2rad(2.0)
+
+
+def test_merge_row_fragments_joins_a_broken_board_and_not_unrelated_structures():
+    from bendpath_ros.core.slope import merge_row_fragments
+
+    seg = np.array([[100.0, 200, 140, 200.4], [150, 200.6, 220, 200.2],     # one board
+                    [10, 300, 40, 300], [500, 300.5, 560, 300.2]])          # far apart
+    out = merge_row_fragments(seg, 1.5, 0.5)
+    assert out.shape == (2, 3)
+    np.testing.assert_allclose(out[0, 1:], [100, 220])
+    np.testing.assert_allclose(out[1, 1:], [500, 560])        # the longer fragment only

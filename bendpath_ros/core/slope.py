@@ -132,6 +132,10 @@ class SlopeConfig:
         'range': (0.0, 0.2)})
     board_min_inliers: int = field(default=4, metadata={
         'description': 'board ends needed on each edge of a plane', 'range': (2, 1000)})
+    board_anchor: int = field(default=8, metadata={
+        'description': 'the near board plane is hypothesised only from edge lines through '
+                       'two of this many nearest board ends (0 = any pair)',
+        'range': (0, 1000)})
     board_vp_x_tol_frac: float = field(default=0.03, metadata={
         'description': 'a farther board plane is accepted when its vanishing point is within '
                        'this fraction of the width of the vertical through the near one '
@@ -149,6 +153,66 @@ class SlopeConfig:
     max_boards: int = field(default=120, metadata={
         'description': 'nearest transverse boards used (pairs <= square / 2)',
         'range': (2, 1000)})
+    far_lsd: bool = field(default=True, metadata={
+        'description': "detect segments again at full resolution in the band of rows around "
+                       "the near board plane's far end (far boards are 1-2 px thin)"})
+    far_band_above_frac: float = field(default=0.15, metadata={
+        'description': "far band: rows from this fraction of the height above the near "
+                       "plane's vanishing point ...",
+        'range': (0.0, 1.0)})
+    far_band_below_frac: float = field(default=0.05, metadata={
+        'description': '... to this fraction of the height below its farthest board',
+        'range': (0.0, 1.0)})
+    far_lsd_max_side: int = field(default=640, metadata={
+        'description': 'far band: largest side (pixels) the band is detected at (larger '
+                       'images are downscaled to it)',
+        'range': (16, 8192)})
+    width_min_px_frac: float = field(default=0.012, metadata={
+        'description': 'board widths: least horizontal extent of a transverse segment, as a '
+                       'fraction of the image width',
+        'range': (0.0, 1.0)})
+    width_row_tol_px: float = field(default=1.5, metadata={
+        'description': 'board widths: transverse fragments whose rows differ by less than '
+                       'this (pixels) are one board (merge_row_fragments)',
+        'range': (0.0, 20.0)})
+    width_min_cover: float = field(default=0.5, metadata={
+        'description': 'board widths: merged fragments must cover this fraction of their '
+                       'union extent',
+        'range': (0.0, 1.0)})
+    width_row_gap_px: float = field(default=2.0, metadata={
+        'description': 'board widths: far boards lie at least this many rows above the near '
+                       "plane's farthest board end",
+        'range': (0.0, 1000.0)})
+    width_max_ratio: float = field(default=0.95, metadata={
+        'description': "board widths: far boards are narrower than this fraction of the near "
+                       "plane's farthest board",
+        'range': (0.1, 1.0)})
+    width_lateral_frac: float = field(default=0.1, metadata={
+        'description': "board widths: a far board's centre lies within half the anchor width "
+                       "plus this fraction of the image width of the near path's centre "
+                       '(bends shift the path sideways)',
+        'range': (0.0, 2.0)})
+    width_rel_tol: float = field(default=0.08, metadata={
+        'description': "board widths: a far board supports a far plane's width line when "
+                       'its width is within this relative tolerance (plus 1 px)',
+        'range': (0.0, 1.0)})
+    width_anchor_tol: float = field(default=0.3, metadata={
+        'description': "board widths: the far width line meets the near plane's farthest "
+                       'board width within this relative tolerance',
+        'range': (0.0, 10.0)})
+    width_min_support_px: float = field(default=150.0, metadata={
+        'description': 'board widths: least length (pixels) of far boards voting in the '
+                       'winning slope window',
+        'range': (0.0, 1e5)})
+    crest_max_continuation_px: float = field(default=15.0, metadata={
+        'description': "crest: segments (pixels) continuing the near plane's edges beyond "
+                       'its farthest board up to here still mean flat ground ahead',
+        'range': (0.0, 1e5)})
+    crest_min_width_frac: float = field(default=0.08, metadata={
+        'description': 'crest: without far support, a near plane whose farthest board is '
+                       'wider than this fraction of the image width ends at a crest '
+                       '(hidden down-slope)',
+        'range': (0.0, 1.0)})
     min_support_px: float = field(default=60.0, metadata={
         'description': 'least support (pixels of segment length) in the winning window for '
                        'a non-horizontal slope',
@@ -575,16 +639,22 @@ class EdgePlane:
     y_range: tuple[float, float]
 
 
-def _fit_edge(points: np.ndarray, tol: float, min_inliers: int
+def _fit_edge(points: np.ndarray, tol: float, min_inliers: int, anchor: int = 0
               ) -> tuple[np.ndarray | None, np.ndarray]:
     """Robust line ``x = a y + b`` through ``(P, 2)`` points: best pair, then refit.
 
-    Returns the homogeneous line (or None) and the inlier mask.
+    ``anchor > 0``: only pairs of two of the first ``anchor`` points are hypotheses (the
+    points come nearest first, and the near plane is the one the nearest boards lie on;
+    many thin far boards, clustered in the image, must not capture it).  Returns the
+    homogeneous line (or None) and the inlier mask.
     """
     n = points.shape[0]
     if n < min_inliers or n < 2:
         return None, np.zeros(n, bool)
     i, j = np.triu_indices(n, k=1)
+    if anchor > 0:
+        first = j < anchor
+        i, j = i[first], j[first]
     p, q = points[i], points[j]
     dy = q[:, 1] - p[:, 1]
     ok = np.abs(dy) > 2.0
@@ -652,8 +722,9 @@ def board_edge_planes(segments: np.ndarray, image_shape: tuple[int, int],
         # Farther planes show fewer, smaller boards: one end less, looser tolerance.
         need = cfg.board_min_inliers if k == 0 else max(cfg.board_min_inliers - 1, 2)
         tol_k = tol if k == 0 else 1.5 * tol
-        ll, lm = _fit_edge(lefts[idx], tol_k, need)
-        rl, rm = _fit_edge(rights[idx], tol_k, need)
+        anchor = cfg.board_anchor if k == 0 else 0
+        ll, lm = _fit_edge(lefts[idx], tol_k, need, anchor)
+        rl, rm = _fit_edge(rights[idx], tol_k, need, anchor)
         if ll is None or rl is None:
             break
         vp = np.cross(ll, rl)
@@ -679,3 +750,316 @@ def board_edge_planes(segments: np.ndarray, image_shape: tuple[int, int],
             break
     return planes
 
+
+
+@dataclass(frozen=True)
+class BoardWidthSlope:
+    """The far plane's horizon from the widths of transverse boards (texture gradient).
+
+    Attributes
+    ----------
+    slope_rad : float or None
+        ``G`` of the far plane (rad, positive uphill), ``None`` without evidence.
+    kind : str
+        ``'far'`` (boards beyond the near plane voted), ``'crest'`` (the near plane ends
+        wide and nothing continues: a down-slope hidden behind its crest; ``slope_rad`` is
+        then the bound ``-delta``, the depression of the crest ray) or ``'none'``.
+    horizon_row : float
+        Row of the far plane's vanishing line (NaN for ``'crest'`` / ``'none'``).
+    support : float
+        Length (pixels) of the far boards voting within the winning window.
+    crest_row, crest_width_px : float
+        Row and image width of the near plane's farthest board (the anchor).
+    """
+
+    slope_rad: float | None
+    kind: str
+    horizon_row: float
+    support: float
+    crest_row: float
+    crest_width_px: float
+
+
+def _edge_x(line: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Column of the edge line ``(a, b, c)`` (``a x + b y + c = 0``) at rows ``y``."""
+    return -(line[1] * y + line[2]) / (line[0] if abs(line[0]) > 1e-12 else 1e-12)
+
+
+def merge_row_fragments(segments: np.ndarray, row_tol_px: float, min_cover: float
+                        ) -> np.ndarray:
+    """Merge transverse segments lying on one image row into whole boards.
+
+    LSD breaks a board's gap line into fragments wherever the wood texture interrupts it,
+    and a fragment is narrower than the board.  Segments are sorted by the row of their
+    midpoint; consecutive ones less than ``row_tol_px`` apart that do not overlap in x by
+    more than a quarter of the shorter one form one row group, whose
+    union extent ``[min x, max x]`` is kept when the fragments cover at least ``min_cover``
+    of it (two unrelated structures on one row leave a wide gap) and overlap little (at
+    most 1.25 x the extent: overlapping fragments are different boards on neighbouring
+    rows); any other group keeps its longest fragment.
+
+    Parameters
+    ----------
+    segments : (N, 4) float array of near-horizontal segments.
+    row_tol_px : float
+    min_cover : float in [0, 1]
+
+    Returns
+    -------
+    (M, 3) array of ``(row, x_left, x_right)``, M <= N.
+    """
+    seg = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
+    if seg.shape[0] == 0:
+        return np.zeros((0, 3))
+    y = 0.5 * (seg[:, 1] + seg[:, 3])
+    x0 = np.minimum(seg[:, 0], seg[:, 2])
+    x1 = np.maximum(seg[:, 0], seg[:, 2])
+    order = np.argsort(y, kind='stable')
+    y, x0, x1 = y[order], x0[order], x1[order]
+    # A new group starts at a row jump or where a fragment overlaps its predecessor in x
+    # (fragments of one board follow each other along the row; overlapping ones are
+    # different boards on neighbouring rows or both edges of one gap).
+    overlap = np.minimum(x1[1:], x1[:-1]) - np.maximum(x0[1:], x0[:-1])
+    shorter = np.minimum(x1[1:] - x0[1:], x1[:-1] - x0[:-1])
+    brk = (np.diff(y) > row_tol_px) | (overlap > 0.25 * shorter)
+    start = np.concatenate([[0], np.flatnonzero(brk) + 1])
+    lo = np.minimum.reduceat(x0, start)
+    hi = np.maximum.reduceat(x1, start)
+    cover = np.add.reduceat(x1 - x0, start)
+    n = np.diff(np.concatenate([start, [y.size]]))
+    row = np.add.reduceat(y * (x1 - x0), start) / np.maximum(cover, 1e-9)
+    # Fragments of one board leave gaps but hardly overlap; overlapping ones are
+    # different boards (or both edges of one gap) seen on neighbouring rows.
+    whole = (cover >= min_cover * (hi - lo)) & (cover <= 1.25 * (hi - lo))
+    # Rejected groups keep their longest fragment (the loop-free way: per-group argmax).
+    out = np.stack([row, lo, hi], axis=1)
+    if not whole.all():
+        gid = np.repeat(np.arange(start.size), n)
+        length = x1 - x0
+        best = np.zeros(start.size, np.int64)
+        rank = np.lexsort((length, gid))            # by group, then length
+        last = np.concatenate([start[1:], [y.size]]) - 1
+        best = rank[last]
+        out[~whole] = np.stack([y[best], x0[best], x1[best]], axis=1)[~whole]
+    return out
+
+
+def edge_continuation(segments: np.ndarray, near: EdgePlane, y_top: float, y_bottom: float,
+                      image_width: int, config: SlopeConfig | None = None) -> float:
+    """Length (pixels) of segments continuing the near plane's edges between two rows.
+
+    A segment counts when both its ends lie within ``board_edge_tol_frac * W`` (x 1.5) of
+    the left or the right edge line of ``near`` and its midpoint row is in
+    ``(y_top, y_bottom)``; only the part of the length inside the rows is counted.
+    """
+    cfg = config or SlopeConfig()
+    seg = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
+    if seg.shape[0] == 0 or not y_bottom > y_top:
+        return 0.0
+    span = np.abs(seg[:, 3] - seg[:, 1])
+    mid_y = 0.5 * (seg[:, 1] + seg[:, 3])
+    inside = (mid_y > y_top) & (mid_y < y_bottom) & (span > 0)
+    tol = 1.5 * cfg.board_edge_tol_frac * image_width
+    total = 0.0
+    for line in (near.left, near.right):
+        d0 = np.abs(seg[:, 0] - _edge_x(line, seg[:, 1]))
+        d1 = np.abs(seg[:, 2] - _edge_x(line, seg[:, 3]))
+        on = inside & (d0 < tol) & (d1 < tol)
+        total += float(g.seg_len(seg[on]).sum())
+    return total
+
+
+def _far_width_line(yf: np.ndarray, wf: np.ndarray, y_a: float, w_a: float,
+                    cfg: SlopeConfig) -> tuple[float, float] | None:
+    """Robust line ``w = a (y - y_h)`` through far boards ``(y_i, w_i)``: its horizon row.
+
+    Hypotheses are the lines through pairs of far boards and through the anchor
+    ``(y_a, w_a)`` (the near plane's farthest board, close to the crease) and one far board;
+    a board supports a line when its width is within :attr:`SlopeConfig.width_rel_tol` of
+    it (relative) plus one pixel.  The line must meet the near plane's width at the anchor
+    row within :attr:`SlopeConfig.width_anchor_tol` (relative; the planes share the crease,
+    the anchor is near it but may hold a few far boards already) and slope
+    the right way (narrower farther).  The best-supported line is refitted by least squares
+    on its supporters.  Returns ``(y_h, support_px)`` or None when the support is below
+    :attr:`SlopeConfig.width_min_support_px`.
+    """
+    py = np.concatenate([[y_a], yf])
+    pw = np.concatenate([[w_a], wf])
+    n = py.size
+    i, j = np.triu_indices(n, k=1)
+    dy = py[j] - py[i]
+    ok = np.abs(dy) > 1.0
+    i, j, dy = i[ok], j[ok], dy[ok]
+    if i.size == 0:
+        return None
+    a = (pw[j] - pw[i]) / dy
+    b = pw[i] - a * py[i]
+    at_anchor = a * y_a + b
+    ok = (a > 0) & (np.abs(at_anchor - w_a) <= cfg.width_anchor_tol * w_a)
+    a, b = a[ok], b[ok]
+    if a.size == 0:
+        return None
+    pred = a[:, None] * yf[None, :] + b[:, None]
+    inl = np.abs(wf[None, :] - pred) <= cfg.width_rel_tol * wf[None, :] + 1.0
+    score = inl.astype(np.float64) @ wf
+    best = int(np.argmax(score))
+    if score[best] < cfg.width_min_support_px:
+        return None
+    m = inl[best]
+    if m.sum() >= 2 and np.ptp(yf[m]) > 1.0:
+        a1, b1 = np.polyfit(yf[m], wf[m], 1, w=np.sqrt(wf[m]))
+    else:
+        a1, b1 = a[best], b[best]
+    if not a1 > 0:
+        a1, b1 = a[best], b[best]
+    return float(-b1 / a1), float(score[best])
+
+
+def board_width_slope(segments: np.ndarray, near: EdgePlane, vp3: np.ndarray,
+                      vp2: np.ndarray, image_shape: tuple[int, int],
+                      focal_px: float | None, config: SlopeConfig | None = None
+                      ) -> BoardWidthSlope:
+    """Slope of the path ahead from the image widths of its transverse boards.
+
+    Boards of equal physical width ``W_b`` lying on one plane ``n . X = d`` have image width
+    ``w = f W_b / Z`` and ``1 / Z`` is affine in the image point, zero on the plane's
+    vanishing line: for boards along the camera's x axis (VP2 at infinity) ``w(y)`` is
+    linear in the board's row ``y`` and vanishes at the plane's horizon row.  The near
+    plane's line ``w_n(y)`` comes from its edges (``near``, :func:`board_edge_planes`),
+    scaled by the median ratio of its own boards' widths (board ends jitter, kerbs).  The
+    far plane shares the crease with the near one; anchoring its line at the near plane's
+    farthest board ``(y_a, w_a)`` every farther board ``(y_i, w_i)`` votes for one horizon
+    row ``y_h = (w_a y_i - w_i y_a) / (w_a - w_i)``, i.e. for one ``Psi`` on the MVP-VP3
+    line (Eq. 30) and one ``G`` (:func:`surface_slopes`).  The length-weighted mode of the
+    votes (window :attr:`SlopeConfig.vote_window_rad`) wins when it holds
+    :attr:`SlopeConfig.width_min_support_px`.
+
+    Without such support, a near plane whose farthest board is still wider than
+    :attr:`SlopeConfig.crest_min_width_frac` of the image width ends at a crest: a
+    down-slope steeper than the depression ``delta`` of the crest ray hides itself, so
+    ``G = -delta`` (a bound, ``kind = 'crest'``).
+
+    Parameters
+    ----------
+    segments : (N, 4) float array
+    near : EdgePlane, the near board plane.
+    vp3, vp2 : (3,) homogeneous vertical and transverse vanishing points.
+    image_shape : (H, W)
+    focal_px : estimated focal length or None (:func:`focal_length`).
+    config : SlopeConfig, optional
+
+    Returns
+    -------
+    BoardWidthSlope
+    """
+    cfg = config or SlopeConfig()
+    w = image_shape[1]
+    seg = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
+    mvp = np.asarray(near.vp, dtype=np.float64)
+    y_hn = float(mvp[1] / mvp[2])
+    y_a = float(near.y_range[0])
+    none = BoardWidthSlope(None, 'none', float('nan'), 0.0, y_a, 0.0)
+    if seg.shape[0] == 0 or not y_a > y_hn:
+        return none
+    ang = np.arctan2(seg[:, 3] - seg[:, 1], seg[:, 2] - seg[:, 0]) % np.pi
+    tilt = np.minimum(ang, np.pi - ang)
+    boards = merge_row_fragments(seg[tilt < cfg.board_max_tilt_rad], cfg.width_row_tol_px,
+                                 cfg.width_min_cover)
+    wb = boards[:, 2] - boards[:, 1]
+    boards = boards[wb >= cfg.width_min_px_frac * w]
+    yb, wb, xb = boards[:, 0], boards[:, 2] - boards[:, 1], 0.5 * (boards[:, 1] + boards[:, 2])
+    wn = _edge_x(near.right, yb) - _edge_x(near.left, yb)
+    in_near = (yb >= y_a) & (yb <= near.y_range[1]) & (wn > 0)
+    ratio = wb[in_near] / np.maximum(wn[in_near], 1e-9)
+    ratio = ratio[(ratio > 0.6) & (ratio < 1.4)]
+    k = float(np.median(ratio)) if ratio.size else 1.0
+    w_a = k * float(_edge_x(near.right, np.array([y_a]))[0] - _edge_x(near.left,
+                                                                     np.array([y_a]))[0])
+    if not w_a > 0:
+        return none
+    x_a = 0.5 * float(_edge_x(near.right, np.array([y_a]))[0]
+                      + _edge_x(near.left, np.array([y_a]))[0])
+    crest = BoardWidthSlope(None, 'none', float('nan'), 0.0, y_a, w_a)
+    far = ((yb < y_a - cfg.width_row_gap_px) & (wb < cfg.width_max_ratio * w_a)
+           & (np.abs(xb - x_a) <= 0.5 * w_a + cfg.width_lateral_frac * w))
+    yf, wf = yb[far], wb[far]
+    f = focal_length(image_shape, focal_px, cfg)
+    vline = np.cross(mvp, np.asarray(vp3, float))
+
+    def _slopes(rows: np.ndarray) -> np.ndarray:
+        horiz = np.stack([np.zeros_like(rows), np.ones_like(rows), -rows], axis=1)
+        psi = np.cross(vline[None, :], horiz)
+        return surface_slopes(psi, mvp, vp2, image_shape, f, cfg)
+
+    if yf.size:
+        order = np.argsort(-wf, kind='stable')[:cfg.max_boards]
+        fit = _far_width_line(yf[order], wf[order], y_a, w_a, cfg)
+        if fit is not None:
+            row, support = fit
+            g_hat = float(_slopes(np.array([row]))[0])
+            if np.isfinite(g_hat) and abs(g_hat) <= cfg.max_abs_slope_rad:
+                return BoardWidthSlope(g_hat, 'far', row, support, y_a, w_a)
+    # The near plane's edges continuing straight beyond its farthest board (flat ground
+    # whose far boards are too thin to see) veto the crest.
+    cont = edge_continuation(seg, near, y_hn, y_a - cfg.width_row_gap_px, w, cfg)
+    crest = replace(crest, support=cont)
+    if w_a >= cfg.crest_min_width_frac * w and cont < cfg.crest_max_continuation_px:
+        delta = float(_slopes(np.array([y_a]))[0])
+        if delta < -cfg.dead_band_rad:
+            return BoardWidthSlope(delta, 'crest', float('nan'), 0.0, y_a, w_a)
+    return crest
+
+
+def far_band_segments(image: np.ndarray, near: EdgePlane, config: SlopeConfig | None = None
+                      ) -> np.ndarray:
+    """Segments ``(N, 4)`` (full-image coordinates) of the band where the path ahead is seen.
+
+    The pipeline's line detection works on a subsampled image (LSD scale < 1); the boards
+    of the path beyond the near plane are 1-2 pixels thin there and vanish.  The band from
+    :attr:`SlopeConfig.far_band_above_frac` of the height above the near plane's vanishing
+    row down to :attr:`SlopeConfig.far_band_below_frac` below its farthest board is
+    detected again with LSD at scale 1 (no refinement), downscaled to at most
+    :attr:`SlopeConfig.far_lsd_max_side`.  Returns ``(0, 4)`` when disabled or degenerate.
+    """
+    from bendpath_ros.core.lines import LineConfig, detect_segments
+
+    cfg = config or SlopeConfig()
+    h = int(image.shape[0])
+    if not cfg.far_lsd or h < 8:
+        return np.zeros((0, 4))
+    y_vp = float(near.vp[1] / near.vp[2])
+    y0 = int(np.clip(np.floor(y_vp - cfg.far_band_above_frac * h), 0, h - 1))
+    y1 = int(np.clip(np.ceil(near.y_range[0] + cfg.far_band_below_frac * h), y0 + 8, h))
+    crop = image[y0:y1]
+    if crop.shape[0] < 8 or crop.shape[1] < 8:
+        return np.zeros((0, 4))
+    side = int(np.clip(max(crop.shape[0], crop.shape[1]), 32, cfg.far_lsd_max_side))
+    seg = detect_segments(np.ascontiguousarray(crop),
+                          LineConfig(max_side=side, lsd_scale=1.0, min_length=4.0,
+                                     lsd_refine=False, refine_segments=0))
+    seg = seg.copy()
+    seg[:, [1, 3]] += y0
+    return seg
+
+
+def with_board_width(dom: DominantSlope, bw: BoardWidthSlope, vp_confidence: float,
+                     config: SlopeConfig | None = None) -> DominantSlope:
+    """Let the board-width cue decide when it has evidence, else keep ``dom``.
+
+    ``'far'``: ``G`` of the far boards' horizon, confidence
+    ``vp_confidence * s / (s + width_min_support_px)``; ``'crest'``: the bound ``-delta``
+    with half the VP confidence; ``'none'``: ``dom`` unchanged (Eq. 32 consensus).
+    """
+    cfg = config or SlopeConfig()
+    if bw.kind == 'none' or bw.slope_rad is None:
+        return dom
+    vp_conf = float(np.clip(vp_confidence, 0.0, 1.0))
+    if bw.kind == 'far':
+        conf = vp_conf * bw.support / (bw.support + max(cfg.width_min_support_px, 1e-9))
+    else:
+        conf = 0.5 * vp_conf
+    g_hat = float(bw.slope_rad)
+    if abs(g_hat) <= cfg.dead_band_rad:
+        g_hat = 0.0
+    return DominantSlope(g_hat, motion_for_slope(g_hat, cfg.dead_band_rad),
+                         float(np.clip(conf, 0.0, 1.0)), float(bw.support), dom.candidates)
