@@ -73,8 +73,9 @@ def main(argv: list[str] | None = None) -> int:
         for node in HEADERS:
             print(f'### {node}\n\n{render_markdown(node)}')
         return 0
-    if len(argv) != 1:
-        print('usage: python -m bendpath_ros.nodes.config_files CONFIG_DIR | --markdown',
+    if len(argv) != 1 or argv[0].startswith('-') or not Path(argv[0]).is_dir():
+        print('usage: python -m bendpath_ros.nodes.config_files CONFIG_DIR | --markdown\n'
+              '  CONFIG_DIR (an existing folder): write perceive.yaml and advise.yaml there',
               file=sys.stderr)
         return 2
     for node in HEADERS:
