@@ -46,6 +46,21 @@ Dominant slope of a frame
 3. :func:`dominant_slope`: the best-supported candidate wins when its support reaches
    :attr:`SlopeConfig.min_side_support_px` (G = support-weighted mean of the candidates
    near it); otherwise the frame is horizontal (``G = 0``, ``maintain``).
+4. Texture gradient of the transverse boards (:func:`board_width_slope`, decides when it
+   has evidence, :func:`with_board_width`): equal boards on one plane have an image width
+   linear in their row that vanishes at that plane's horizon row, so the far boards'
+   width line gives the far plane's ``Psi`` without its edges (which are the weak part:
+   far kerbs and rails are seldom whole segments, ropes sag, bends shift them sideways).
+   The band where the far boards are is re-detected at full resolution
+   (:func:`far_band_segments`; they are 1-2 px thin).  A near plane that ends while its
+   boards are still wide, with no far boards, ends at a crest: a hidden down-slope.
+
+Measured with ``python -m bendpath_ros.evaluation.bending_slope --frames 200`` (rays):
+steps 1-3 alone gave sign right on 0.33 (seeds 7000..) / 0.32 (9000..) of the frames
+with abs. slope > 3 deg and kept 0.88 / 0.78 of the flat frames flat; with step 4 see
+the report of the commit that added it (sign about 0.53-0.58, flat kept about 0.7).  Far
+boards that LSD does not see at all (sub-pixel at 15-20 m, ropes and treelines on the
+same rows) are what still limits it.
 
 Measured (``python -m bendpath_ros.evaluation.bending_slope``): the two estimators of G
 agree to a few hundredths of a degree on the generated scenes (Psi lies near the image
@@ -203,10 +218,6 @@ class SlopeConfig:
     width_min_support_px: float = field(default=150.0, metadata={
         'description': 'board widths: least length (pixels) of far boards voting in the '
                        'winning slope window',
-        'range': (0.0, 1e5)})
-    crest_max_continuation_px: float = field(default=15.0, metadata={
-        'description': "crest: segments (pixels) continuing the near plane's edges beyond "
-                       'its farthest board up to here still mean flat ground ahead',
         'range': (0.0, 1e5)})
     crest_min_width_frac: float = field(default=0.08, metadata={
         'description': 'crest: without far support, a near plane whose farthest board is '
@@ -844,31 +855,6 @@ def merge_row_fragments(segments: np.ndarray, row_tol_px: float, min_cover: floa
     return out
 
 
-def edge_continuation(segments: np.ndarray, near: EdgePlane, y_top: float, y_bottom: float,
-                      image_width: int, config: SlopeConfig | None = None) -> float:
-    """Length (pixels) of segments continuing the near plane's edges between two rows.
-
-    A segment counts when both its ends lie within ``board_edge_tol_frac * W`` (x 1.5) of
-    the left or the right edge line of ``near`` and its midpoint row is in
-    ``(y_top, y_bottom)``; only the part of the length inside the rows is counted.
-    """
-    cfg = config or SlopeConfig()
-    seg = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
-    if seg.shape[0] == 0 or not y_bottom > y_top:
-        return 0.0
-    span = np.abs(seg[:, 3] - seg[:, 1])
-    mid_y = 0.5 * (seg[:, 1] + seg[:, 3])
-    inside = (mid_y > y_top) & (mid_y < y_bottom) & (span > 0)
-    tol = 1.5 * cfg.board_edge_tol_frac * image_width
-    total = 0.0
-    for line in (near.left, near.right):
-        d0 = np.abs(seg[:, 0] - _edge_x(line, seg[:, 1]))
-        d1 = np.abs(seg[:, 2] - _edge_x(line, seg[:, 3]))
-        on = inside & (d0 < tol) & (d1 < tol)
-        total += float(g.seg_len(seg[on]).sum())
-    return total
-
-
 def _far_width_line(yf: np.ndarray, wf: np.ndarray, y_a: float, w_a: float,
                     cfg: SlopeConfig) -> tuple[float, float] | None:
     """Robust line ``w = a (y - y_h)`` through far boards ``(y_i, w_i)``: its horizon row.
@@ -924,20 +910,22 @@ def board_width_slope(segments: np.ndarray, near: EdgePlane, vp3: np.ndarray,
     Boards of equal physical width ``W_b`` lying on one plane ``n . X = d`` have image width
     ``w = f W_b / Z`` and ``1 / Z`` is affine in the image point, zero on the plane's
     vanishing line: for boards along the camera's x axis (VP2 at infinity) ``w(y)`` is
-    linear in the board's row ``y`` and vanishes at the plane's horizon row.  The near
-    plane's line ``w_n(y)`` comes from its edges (``near``, :func:`board_edge_planes`),
-    scaled by the median ratio of its own boards' widths (board ends jitter, kerbs).  The
-    far plane shares the crease with the near one; anchoring its line at the near plane's
-    farthest board ``(y_a, w_a)`` every farther board ``(y_i, w_i)`` votes for one horizon
-    row ``y_h = (w_a y_i - w_i y_a) / (w_a - w_i)``, i.e. for one ``Psi`` on the MVP-VP3
-    line (Eq. 30) and one ``G`` (:func:`surface_slopes`).  The length-weighted mode of the
-    votes (window :attr:`SlopeConfig.vote_window_rad`) wins when it holds
-    :attr:`SlopeConfig.width_min_support_px`.
+    linear in the board's row ``y`` and vanishes at the plane's horizon row.  Transverse
+    segments are merged per row into whole boards (:func:`merge_row_fragments`, LSD breaks
+    them).  The near plane's width at its farthest board ``(y_a, w_a)`` comes from its
+    edges (``near``, :func:`board_edge_planes`), scaled by the median ratio of its own
+    boards' widths to the edge distance (board ends jitter, kerbs).  The far plane shares
+    the crease with it: the boards above ``y_a`` (narrower than ``width_max_ratio * w_a``,
+    centred within ``w_a / 2 + width_lateral_frac * W`` of the near path's centre) get a
+    robust line :func:`_far_width_line` whose zero is the far plane's horizon row; the
+    point of that row on the MVP-VP3 line is its ``Psi`` (Eq. 30, 32) and ``G`` follows
+    from :func:`surface_slopes` against the near plane's vanishing point.
 
-    Without such support, a near plane whose farthest board is still wider than
+    Without such a line, a near plane whose farthest board is still wider than
     :attr:`SlopeConfig.crest_min_width_frac` of the image width ends at a crest: a
-    down-slope steeper than the depression ``delta`` of the crest ray hides itself, so
-    ``G = -delta`` (a bound, ``kind = 'crest'``).
+    down-slope steeper than the depression ``delta`` of the crest ray below the near plane
+    hides itself, so ``G = -delta`` (a bound, ``kind = 'crest'``).  Otherwise
+    ``kind = 'none'`` (no evidence: far boards too thin to see).
 
     Parameters
     ----------
@@ -968,23 +956,23 @@ def board_width_slope(segments: np.ndarray, near: EdgePlane, vp3: np.ndarray,
     wb = boards[:, 2] - boards[:, 1]
     boards = boards[wb >= cfg.width_min_px_frac * w]
     yb, wb, xb = boards[:, 0], boards[:, 2] - boards[:, 1], 0.5 * (boards[:, 1] + boards[:, 2])
+    vline = np.cross(mvp, np.asarray(vp3, float))
     wn = _edge_x(near.right, yb) - _edge_x(near.left, yb)
     in_near = (yb >= y_a) & (yb <= near.y_range[1]) & (wn > 0)
     ratio = wb[in_near] / np.maximum(wn[in_near], 1e-9)
     ratio = ratio[(ratio > 0.6) & (ratio < 1.4)]
     k = float(np.median(ratio)) if ratio.size else 1.0
-    w_a = k * float(_edge_x(near.right, np.array([y_a]))[0] - _edge_x(near.left,
-                                                                     np.array([y_a]))[0])
+    w_a = k * float(_edge_x(near.right, np.array([y_a]))[0]
+                    - _edge_x(near.left, np.array([y_a]))[0])
     if not w_a > 0:
         return none
     x_a = 0.5 * float(_edge_x(near.right, np.array([y_a]))[0]
                       + _edge_x(near.left, np.array([y_a]))[0])
-    crest = BoardWidthSlope(None, 'none', float('nan'), 0.0, y_a, w_a)
+    no_far = BoardWidthSlope(None, 'none', float('nan'), 0.0, y_a, w_a)
     far = ((yb < y_a - cfg.width_row_gap_px) & (wb < cfg.width_max_ratio * w_a)
            & (np.abs(xb - x_a) <= 0.5 * w_a + cfg.width_lateral_frac * w))
     yf, wf = yb[far], wb[far]
     f = focal_length(image_shape, focal_px, cfg)
-    vline = np.cross(mvp, np.asarray(vp3, float))
 
     def _slopes(rows: np.ndarray) -> np.ndarray:
         horiz = np.stack([np.zeros_like(rows), np.ones_like(rows), -rows], axis=1)
@@ -999,15 +987,11 @@ def board_width_slope(segments: np.ndarray, near: EdgePlane, vp3: np.ndarray,
             g_hat = float(_slopes(np.array([row]))[0])
             if np.isfinite(g_hat) and abs(g_hat) <= cfg.max_abs_slope_rad:
                 return BoardWidthSlope(g_hat, 'far', row, support, y_a, w_a)
-    # The near plane's edges continuing straight beyond its farthest board (flat ground
-    # whose far boards are too thin to see) veto the crest.
-    cont = edge_continuation(seg, near, y_hn, y_a - cfg.width_row_gap_px, w, cfg)
-    crest = replace(crest, support=cont)
-    if w_a >= cfg.crest_min_width_frac * w and cont < cfg.crest_max_continuation_px:
+    if w_a >= cfg.crest_min_width_frac * w:
         delta = float(_slopes(np.array([y_a]))[0])
         if delta < -cfg.dead_band_rad:
             return BoardWidthSlope(delta, 'crest', float('nan'), 0.0, y_a, w_a)
-    return crest
+    return no_far
 
 
 def far_band_segments(image: np.ndarray, near: EdgePlane, config: SlopeConfig | None = None
