@@ -916,7 +916,9 @@ def board_width_slope(segments: np.ndarray, near: EdgePlane, vp3: np.ndarray,
     edges (``near``, :func:`board_edge_planes`), scaled by the median ratio of its own
     boards' widths to the edge distance (board ends jitter, kerbs).  The far plane shares
     the crease with it: the boards above ``y_a`` (narrower than ``width_max_ratio * w_a``,
-    centred within ``w_a / 2 + width_lateral_frac * W`` of the near path's centre) get a
+    centred within ``w_a / 2 + width_lateral_frac * W`` of the near path's centre, at most
+    ``far_band_above_frac * H`` above the near vanishing point: canopy edges and the
+    treeline are higher) get a
     robust line :func:`_far_width_line` whose zero is the far plane's horizon row; the
     point of that row on the MVP-VP3 line is its ``Psi`` (Eq. 30, 32) and ``G`` follows
     from :func:`surface_slopes` against the near plane's vanishing point.
@@ -969,7 +971,10 @@ def board_width_slope(segments: np.ndarray, near: EdgePlane, vp3: np.ndarray,
     x_a = 0.5 * float(_edge_x(near.right, np.array([y_a]))[0]
                       + _edge_x(near.left, np.array([y_a]))[0])
     no_far = BoardWidthSlope(None, 'none', float('nan'), 0.0, y_a, w_a)
+    # Far boards lie in the far band (rows above the near vanishing point by at most
+    # far_band_above_frac of the height: canopy edges and the treeline are higher up).
     far = ((yb < y_a - cfg.width_row_gap_px) & (wb < cfg.width_max_ratio * w_a)
+           & (yb > y_hn - cfg.far_band_above_frac * image_shape[0])
            & (np.abs(xb - x_a) <= 0.5 * w_a + cfg.width_lateral_frac * w))
     yf, wf = yb[far], wb[far]
     f = focal_length(image_shape, focal_px, cfg)
