@@ -7,7 +7,9 @@ with ``SlopeConfig.method = 'rays'`` (default, exact pinhole geometry) and ``'eq
 motion right (``motion_for_slope`` with the configured dead band), sign right (frames
 with |true slope| > 3 deg; an estimate inside the dead band counts as no sign) and the
 median absolute error in degrees.  A second table splits the sign accuracy by scene kind
-(fence style, kerb boards, bend).
+(fence style, kerb boards, bend), a third by the verdict of the board-width stage
+(``details['board_width_slope'].kind``: far plane found, crest, no evidence) with the
+flat frames kept flat.
 """
 
 from __future__ import annotations
@@ -39,10 +41,12 @@ def main(argv=None) -> int:
     rows = []
     for i in range(args.frames):
         sc = render_scene(random_spec(args.seed + i))
-        est = {m: understand(sc.image, 'bending', c).slope_rad for m, c in configs.items()}
+        res = {m: understand(sc.image, 'bending', c) for m, c in configs.items()}
+        est = {m: r.slope_rad for m, r in res.items()}
+        bw = res['rays'].details.get('board_width_slope')
         s = sc.spec
         rows.append((sc.slope_rad, est, s.fence_style, s.kerb_width_m > 0,
-                     s.bend_curvature != 0.0))
+                     s.bend_curvature != 0.0, 'no board plane' if bw is None else bw.kind))
     true = np.rad2deg([r[0] for r in rows])
     print(f'{args.frames} generated frames (random_spec({args.seed} + i)), dead band '
           f'{np.rad2deg(db):.1f} deg')
@@ -80,6 +84,20 @@ def main(argv=None) -> int:
                     print(f'| {fence}, {"kerb" if kerb else "no kerb"}, '
                           f'{"bend" if bend else "straight"} | {sel.sum()} | '
                           f'{sign_ok[sel].mean():.3f} |')
+    print()
+    print('| board-width verdict (rays) | n | n with abs. true > 3 deg | sign right | '
+          'n flat (abs. true < 1 deg) | kept flat |')
+    print('|---|---|---|---|---|---|')
+    kinds = np.array([r[5] for r in rows])
+    flat = np.abs(true) < 1.0
+    kept = np.abs(np.where(np.isfinite(est), est, 0.0)) <= db
+    for kind in ('far', 'crest', 'none', 'no board plane'):
+        sel = kinds == kind
+        if sel.any():
+            sg = f'{sign_ok[sel & big].mean():.3f}' if (sel & big).any() else '-'
+            kf = f'{kept[sel & flat].mean():.3f}' if (sel & flat).any() else '-'
+            print(f'| {kind} | {sel.sum()} | {(sel & big).sum()} | {sg} | {(sel & flat).sum()} '
+                  f'| {kf} |')
     return 0
 
 
