@@ -239,7 +239,8 @@ def _board_width(spec, seg):
     from bendpath_ros.core.slope import board_edge_planes, board_width_slope
 
     shape = (spec.height, spec.width)
-    planes = board_edge_planes(seg, shape)
+    mvp = _vp(spec, [0, 0, 1])
+    planes = board_edge_planes(seg, shape, horizon_row=mvp[1] / mvp[2])
     assert planes, 'the near board plane must be found'
     return board_width_slope(seg, planes[0], _vp(spec, [0, 1, 0]), _vp(spec, [1, 0, 0]),
                              shape, spec.focal_px)
@@ -287,3 +288,14 @@ def test_merge_row_fragments_joins_a_broken_board_and_not_unrelated_structures()
     assert out.shape == (2, 3)
     np.testing.assert_allclose(out[0, 1:], [100, 220])
     np.testing.assert_allclose(out[1, 1:], [500, 560])        # the longer fragment only
+
+
+@pytest.mark.parametrize('slope_deg,start_m', [(8.0, 6.0), (-10.0, 6.0)])
+def test_near_board_plane_is_not_captured_by_many_far_boards(slope_deg, start_m):
+    from bendpath_ros.core.slope import board_edge_planes
+
+    spec = SceneSpec(focal_px=520.0, pitch_rad=0.1)
+    seg = _plank_path(spec, slope_deg, start_m, z_end=40.0)   # far boards outnumber near
+    mvp = _vp(spec, [0, 0, 1])
+    planes = board_edge_planes(seg, (spec.height, spec.width), horizon_row=mvp[1] / mvp[2])
+    np.testing.assert_allclose(planes[0].vp[:2], mvp[:2] / mvp[2], atol=3.0)

@@ -444,7 +444,9 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
     manh = manhattan_surfaces(ap.corner, ap.first_vp, ap.second_vp, ap.manhattan, van.mvp,
                               van.vp2, van.vp3, shape, support_ap, cfg.manhattan,
                               floor_points=_transverse_ends(seg, seg_vp, van))
-    planes = board_edge_planes(seg, shape, cfg.slope)
+    planes = board_edge_planes(seg, shape, cfg.slope,
+                               horizon_row=float(van.mvp[1] / van.mvp[2])
+                               if abs(van.mvp[2]) > 1e-12 else None)
     far_slopes = surface_slopes(np.array([p.vp for p in planes[1:]]).reshape(-1, 3),
                                 planes[0].vp if planes else van.mvp, van.vp2, shape,
                                 van.focal_px, cfg.slope)

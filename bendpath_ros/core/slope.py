@@ -147,10 +147,19 @@ class SlopeConfig:
         'range': (0.0, 0.2)})
     board_min_inliers: int = field(default=4, metadata={
         'description': 'board ends needed on each edge of a plane', 'range': (2, 1000)})
-    board_anchor: int = field(default=8, metadata={
+    board_anchor: int = field(default=30, metadata={
         'description': 'the near board plane is hypothesised only from edge lines through '
-                       'two of this many nearest board ends (0 = any pair)',
+                       'two of at most this many nearest board ends (0 = any pair)',
         'range': (0, 1000)})
+    board_anchor_frac: float = field(default=0.5, metadata={
+        'description': 'the nearest board ends for the near plane hypotheses are those in '
+                       'the lower fraction of the rows all board ends span (0 = the '
+                       'board_anchor nearest)',
+        'range': (0.0, 1.0)})
+    board_length_weighted: bool = field(default=True, metadata={
+        'description': 'edge lines of the near board plane are scored by the summed length '
+                       'of the boards whose ends they fit (near boards are long) instead of '
+                       'their number'})
     board_vp_x_tol_frac: float = field(default=0.03, metadata={
         'description': 'a farther board plane is accepted when its vanishing point is within '
                        'this fraction of the width of the vertical through the near one '
@@ -650,14 +659,16 @@ class EdgePlane:
     y_range: tuple[float, float]
 
 
-def _fit_edge(points: np.ndarray, tol: float, min_inliers: int, anchor: int = 0
-              ) -> tuple[np.ndarray | None, np.ndarray]:
+def _fit_edge(points: np.ndarray, tol: float, min_inliers: int, anchor: int = 0,
+              weights: np.ndarray | None = None) -> tuple[np.ndarray | None, np.ndarray]:
     """Robust line ``x = a y + b`` through ``(P, 2)`` points: best pair, then refit.
 
     ``anchor > 0``: only pairs of two of the first ``anchor`` points are hypotheses (the
     points come nearest first, and the near plane is the one the nearest boards lie on;
-    many thin far boards, clustered in the image, must not capture it).  Returns the
-    homogeneous line (or None) and the inlier mask.
+    many thin far boards, clustered in the image, must not capture it).  ``weights``
+    ``(P,)``: the hypothesis score is the summed weight of its inliers (e.g. board
+    lengths) instead of their count.  Returns the homogeneous line (or None) and the
+    inlier mask.
     """
     n = points.shape[0]
     if n < min_inliers or n < 2:
@@ -676,7 +687,8 @@ def _fit_edge(points: np.ndarray, tol: float, min_inliers: int, anchor: int = 0
     b = p[:, 0] - a * p[:, 1]
     res = np.abs(points[None, :, 0] - (a[:, None] * points[None, :, 1] + b[:, None]))
     inl = res < tol
-    best = int(np.argmax(inl.sum(axis=1)))
+    wts = np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64)
+    best = int(np.argmax(inl.astype(np.float64) @ wts))
     mask = inl[best]
     if mask.sum() < min_inliers:
         return None, mask
@@ -691,8 +703,8 @@ def _fit_edge(points: np.ndarray, tol: float, min_inliers: int, anchor: int = 0
 
 
 def board_edge_planes(segments: np.ndarray, image_shape: tuple[int, int],
-                      config: SlopeConfig | None = None, max_planes: int = 2
-                      ) -> list[EdgePlane]:
+                      config: SlopeConfig | None = None, max_planes: int = 2,
+                      horizon_row: float | None = None) -> list[EdgePlane]:
     """Path planes from the ends of transverse boards (planks), nearest first.
 
     A plank path's boards are transverse segments (near-horizontal in the image: they
@@ -703,6 +715,10 @@ def board_edge_planes(segments: np.ndarray, image_shape: tuple[int, int],
     trace the edges.  Robust lines through the left ends and the right ends (best pair,
     then least squares) give one plane; the procedure repeats on the remaining ends
     farther up the image for the next (e.g. up-sloping) plane.
+
+    ``horizon_row`` (e.g. the MVP's row of the vanishing point stage) bounds the rows from
+    above for :attr:`SlopeConfig.board_anchor_frac` (clutter above the horizon would
+    otherwise stretch the row range); without it the topmost board end does.
 
     Returns
     -------
@@ -725,6 +741,7 @@ def board_edge_planes(segments: np.ndarray, image_shape: tuple[int, int],
     left_first = t[:, 0] <= t[:, 2]
     lefts = np.where(left_first[:, None], t[:, 0:2], t[:, 2:4])
     rights = np.where(left_first[:, None], t[:, 2:4], t[:, 0:2])
+    blen = g.seg_len(t)
     tol = cfg.board_edge_tol_frac * w
     planes: list[EdgePlane] = []
     active = np.ones(t.shape[0], bool)
@@ -734,8 +751,19 @@ def board_edge_planes(segments: np.ndarray, image_shape: tuple[int, int],
         need = cfg.board_min_inliers if k == 0 else max(cfg.board_min_inliers - 1, 2)
         tol_k = tol if k == 0 else 1.5 * tol
         anchor = cfg.board_anchor if k == 0 else 0
-        ll, lm = _fit_edge(lefts[idx], tol_k, need, anchor)
-        rl, rm = _fit_edge(rights[idx], tol_k, need, anchor)
+        if k == 0 and cfg.board_anchor_frac > 0:
+            # Hypotheses from the nearest boards: those in the lower part of the rows the
+            # board ends span (rows grow like 1 / depth, so the lower half is within about
+            # twice the nearest board's depth, short of where a slope can start).
+            rows = np.maximum(lefts[idx, 1], rights[idx, 1])
+            top = rows.min()
+            if horizon_row is not None and np.isfinite(horizon_row) and horizon_row < rows.max():
+                top = max(top, float(horizon_row))
+            cut = rows.max() - cfg.board_anchor_frac * (rows.max() - top)
+            anchor = int(min(max(np.sum(rows >= cut), 2), cfg.board_anchor))
+        wts = blen[idx] if cfg.board_length_weighted and k == 0 else None
+        ll, lm = _fit_edge(lefts[idx], tol_k, need, anchor, wts)
+        rl, rm = _fit_edge(rights[idx], tol_k, need, anchor, wts)
         if ll is None or rl is None:
             break
         vp = np.cross(ll, rl)
