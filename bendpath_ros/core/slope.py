@@ -55,12 +55,16 @@ Dominant slope of a frame
    (:func:`far_band_segments`; they are 1-2 px thin).  A near plane that ends while its
    boards are still wide, with no far boards, ends at a crest: a hidden down-slope.
 
-Measured with ``python -m bendpath_ros.evaluation.bending_slope --frames 200`` (rays):
-steps 1-3 alone gave sign right on 0.33 (seeds 7000..) / 0.32 (9000..) of the frames
-with abs. slope > 3 deg and kept 0.88 / 0.78 of the flat frames flat; with step 4 see
-the report of the commit that added it (sign about 0.53-0.58, flat kept about 0.7).  Far
-boards that LSD does not see at all (sub-pixel at 15-20 m, ropes and treelines on the
-same rows) are what still limits it.
+Measured with ``python -m bendpath_ros.evaluation.bending_slope --frames 200`` (rays),
+seeds 7000.. / 9000..: steps 1-3 alone gave sign right on 0.33 / 0.32 of the frames
+with abs. slope > 3 deg and kept 0.88 / 0.78 of the flat frames flat; with step 4 (and
+the near board plane hypothesised from the nearest boards, scored by board length) 0.68
+/ 0.56 and 0.74 / 0.65 (on 400 frames: 0.68 / 0.58, 0.68 / 0.67).  The re-detection of
+the far band costs about 6-8 ms per 640x480 frame.  What still limits it: far boards LSD
+does not see at all (sub-pixel beyond 15-20 m; the verdict is then 'none' and steps 1-3
+decide, right on under 0.2 of the sloped frames), bends (boards rotate and leave the
+lateral window; rails + bend about 0.4), and the crest bound firing on flat frames whose
+far boards are missed (none of those kept flat).
 
 Measured (``python -m bendpath_ros.evaluation.bending_slope``): the two estimators of G
 agree to a few hundredths of a degree on the generated scenes (Psi lies near the image
