@@ -204,6 +204,12 @@
     #     board_edge_tol_frac: 0.006
     #     # board ends needed on each edge of a plane [2, 1000]
     #     board_min_inliers: 4
+    #     # the near board plane is hypothesised only from edge lines through two of at most this many nearest board ends (0 = any pair) [0, 1000]
+    #     board_anchor: 30
+    #     # the nearest board ends for the near plane hypotheses are those in the lower fraction of the rows all board ends span (0 = the board_anchor nearest) [0.0, 1.0]
+    #     board_anchor_frac: 0.5
+    #     # edge lines of the near board plane are scored by the summed length of the boards whose ends they fit (near boards are long) instead of their number
+    #     board_length_weighted: true
     #     # a farther board plane is accepted when its vanishing point is within this fraction of the width of the vertical through the near one (Eq. 30) [0.0, 1.0]
     #     board_vp_x_tol_frac: 0.03
     #     # with a near board plane, only free segments whose rows lie within this multiple of the distance from its vanishing point row to its farthest board (plus 2 % of the height) vote for sloped planes; 0 = no restriction [0.0, 100.0]
@@ -212,6 +218,34 @@
     #     board_end_weight_px: 20.0
     #     # nearest transverse boards used (pairs <= square / 2) [2, 1000]
     #     max_boards: 120
+    #     # detect segments again at full resolution in the band of rows around the near board plane's far end (far boards are 1-2 px thin)
+    #     far_lsd: true
+    #     # far band: rows from this fraction of the height above the near plane's vanishing point ... [0.0, 1.0]
+    #     far_band_above_frac: 0.15
+    #     # ... to this fraction of the height below its farthest board [0.0, 1.0]
+    #     far_band_below_frac: 0.05
+    #     # far band: largest side (pixels) the band is detected at (larger images are downscaled to it) [16, 8192]
+    #     far_lsd_max_side: 640
+    #     # board widths: least horizontal extent of a transverse segment, as a fraction of the image width [0.0, 1.0]
+    #     width_min_px_frac: 0.012
+    #     # board widths: transverse fragments whose rows differ by less than this (pixels) are one board (merge_row_fragments) [0.0, 20.0]
+    #     width_row_tol_px: 1.5
+    #     # board widths: merged fragments must cover this fraction of their union extent [0.0, 1.0]
+    #     width_min_cover: 0.5
+    #     # board widths: far boards lie at least this many rows above the near plane's farthest board end [0.0, 1000.0]
+    #     width_row_gap_px: 2.0
+    #     # board widths: far boards are narrower than this fraction of the near plane's farthest board [0.1, 1.0]
+    #     width_max_ratio: 0.95
+    #     # board widths: a far board's centre lies within half the anchor width plus this fraction of the image width of the near path's centre (bends shift the path sideways) [0.0, 2.0]
+    #     width_lateral_frac: 0.1
+    #     # board widths: a far board supports a far plane's width line when its width is within this relative tolerance (plus 1 px) [0.0, 1.0]
+    #     width_rel_tol: 0.08
+    #     # board widths: the far width line meets the near plane's farthest board width within this relative tolerance [0.0, 10.0]
+    #     width_anchor_tol: 0.3
+    #     # board widths: least length (pixels) of far boards voting in the winning slope window [0.0, 100000.0]
+    #     width_min_support_px: 150.0
+    #     # crest: without far support, a near plane whose farthest board is wider than this fraction of the image width ends at a crest (hidden down-slope) [0.0, 1.0]
+    #     crest_min_width_frac: 0.08
     #     # least support (pixels of segment length) in the winning window for a non-horizontal slope [0.0, 100000.0]
     #     min_support_px: 60.0
     #   bending:
@@ -225,3 +259,183 @@
     #     receding_floor_fallback: true
     #     # a surface whose bounding box overlaps a better one by more than this IoU is dropped [0.0, 1.0]
     #     overlap_iou: 0.5
+    #   forest:
+    #     # width of the downscaled working image (px) [32, 4096]
+    #     work_width: 256
+    #     # scale the road outline up bilinearly instead of nearest-neighbour
+    #     smooth_upscale: true
+    #     # P1: 'road' (texture vote, beyond the paper) or 'manhattan' (MVP)
+    #     vp_source: 'road'
+    #     # grow the road by log-chromaticity consistency (beyond the paper)
+    #     use_colour: true
+    #     # restrict the colour road to the geometric corridor when confident
+    #     use_geometry: false
+    #     # the horizon (row of P1) is clamped to this band of the height
+    #     horizon_band: [0.25, 0.5]
+    #     # dilation of the geometric road into the colour corridor (work px) [0, 255]
+    #     corridor_px: 9
+    #     # IoU of the colour road and the geometric road (wedge and S^j) at which the agreement term of the confidence reaches 1 [0.001, 1.0]
+    #     full_agreement: 0.5
+    #     # colour contrast (ColourRoad.contrast) at which the contrast term of the confidence reaches 1 [0.001, 1.0]
+    #     full_contrast: 0.3
+    #     # road share of the image below which the confidence falls proportionally [0.0001, 1.0]
+    #     min_road_fraction: 0.05
+    #     # evidence lines per contour line at which the evidence term of the geometric confidence reaches 1 [1, 1000]
+    #     full_evidence: 3
+    #     # geometric road confidence needed to constrain the colour road [0.0, 1.0]
+    #     min_geometry_confidence: 0.3
+    #     lines:
+    #       # fraction of the detected segments kept, longest first (lambda_l of Fig. 8: 0 keeps none, 1 keeps all) [0.0, 1.0]
+    #       lambda_l: 1.0
+    #       # hard cap on the number of segments returned (longest kept) [0, 20000]
+    #       max_segments: 600
+    #       # working resolution of LSD: max(H, W) is brought down to this (LSD Gaussian subsampling, INTER_AREA beyond lsd_scale); bounds the time of any input size [32, 8192]
+    #       max_side: 256
+    #       # segments shorter than this (full-resolution pixels) are dropped [0.0, 1000.0]
+    #       min_length: 8.0
+    #       # smallest Gaussian subsampling factor LSD applies itself (OpenCV default 0.8); larger reductions are done by INTER_AREA first [0.1, 1.0]
+    #       lsd_scale: 0.4
+    #       # LSD gradient quantisation bound; larger ignores weak gradients and runs faster (OpenCV default 2.0) [0.5, 20.0]
+    #       lsd_quant: 4.0
+    #       # the longest segments found at the working resolution are re-fitted to the full-resolution edge (sub-pixel); 0 disables [0, 5000]
+    #       refine_segments: 300
+    #       # edge samples per refined segment [4, 64]
+    #       refine_samples: 16
+    #       # half-width of the refinement profile in working-resolution pixels (full-resolution half-width = round(refine_window * W / w), 2..8) [0.5, 4.0]
+    #       refine_window: 1.5
+    #       # LSD_REFINE_STD (split curved segments) instead of LSD_REFINE_NONE
+    #       lsd_refine: true
+    #     vanishing:
+    #       # only the longest segments are used for estimation (time bound) [2, 5000]
+    #       max_segments: 300
+    #       # hypotheses are scored on this many longest segments (time bound); refinement and labels use all max_segments [2, 5000]
+    #       score_segments: 150
+    #       # all pairs of this many longest segments become hypotheses [2, 200]
+    #       hyp_top_segments: 24
+    #       # extra hypotheses from length-weighted random pairs (seeded) [0, 5000]
+    #       hyp_random_pairs: 300
+    #       # seed of the random pair sampler (results are deterministic) [0, 2147483647]
+    #       seed: 0
+    #       # angular residual theta_t of the consensus kernel, degrees [0.1, 20.0]
+    #       hypothesis_angle_deg: 2.0
+    #       # a segment supports a vanishing point when the angle between it and the line from its midpoint to the point is below this, degrees [0.1, 20.0]
+    #       inlier_angle_deg: 1.5
+    #       # distinct hypotheses kept for the Manhattan triplet search [2, 64]
+    #       max_candidates: 12
+    #       # a hypothesis is suppressed when this fraction of its inlier length is shared with a stronger chosen one [0.0, 1.0]
+    #       overlap_suppress: 0.5
+    #       # smallest plausible focal length, in units of max(H, W) [0.05, 10.0]
+    #       focal_min: 0.3
+    #       # largest plausible focal length, in units of max(H, W) [0.1, 50.0]
+    #       focal_max: 3.0
+    #       # focal lengths (units of max(H, W)) tried when a pair of points does not determine f (a point at infinity)
+    #       focal_prior: [0.7, 1.0, 1.4]
+    #       # tolerance on 90 degrees between two directions under a prior focal [0.1, 45.0]
+    #       orthogonality_tol_deg: 5.0
+    #       # a Manhattan triplet needs a direction within this angle of the image vertical (camera roll/pitch bound) [0.0, 90.0]
+    #       max_vertical_tilt_deg: 40.0
+    #       # least-squares weight of a segment is length**length_power (2 = inverse angular variance of a segment with pixel-noise endpoints) [0.0, 3.0]
+    #       length_power: 1.0
+    #       # refinement inliers also need the endpoint distance (length / 2) * sin(theta) below this many pixels (0 = angle only); never tighter than 0.25 degrees [0.0, 20.0]
+    #       inlier_px: 0.0
+    #       # soft preference for an upright camera: a triplet score is multiplied by 1 - vertical_prior * (tilt / max_vertical_tilt_deg)^2 [0.0, 1.0]
+    #       vertical_prior: 0.3
+    #       # least-squares refinement rounds on the inliers [0, 20]
+    #       refine_iterations: 2
+    #       # a point with fewer inlier segments is completed from the other two [2, 100]
+    #       min_inliers: 3
+    #       # inliers of the second best supported point for confidence 1 [1, 1000]
+    #       full_confidence_inliers: 12
+    #       # fraction of segment length explained for confidence 1 [0.01, 1.0]
+    #       full_confidence_explained: 0.5
+    #       # non-Manhattan vanishing points appended to vps (bending structures) [0, 16]
+    #       max_extra_vps: 3
+    #       # inliers needed by a non-Manhattan vanishing point [2, 1000]
+    #       extra_min_inliers: 5
+    #     road_vp:
+    #       # segments flatter than this (from horizontal) do not vote [0.0, 1.5]
+    #       min_oblique_rad: 0.20943951023931956
+    #       # segments steeper than this (trunks) do not vote [0.0, 1.6]
+    #       max_oblique_rad: 1.361356816555577
+    #       # shortest voting segment, fraction of image width [0.0, 1.0]
+    #       min_length: 0.03
+    #       # angular spread of a vote (-> VP tolerance) [0.001, 0.5]
+    #       sigma_rad: 0.06981317007977318
+    #       # candidate columns: (first, last) fraction of width, count
+    #       grid_x: [0.1, 0.9, 32.0]
+    #       # candidate rows: (first, last) fraction of height, count
+    #       grid_y: [0.15, 0.7, 14.0]
+    #       # cap on voting segments (longest first) [1, 5000]
+    #       max_segments: 300
+    #       # vote share (of all voting length) at which confidence reaches 1 [0.001, 1.0]
+    #       min_support: 0.2
+    #       # summed voting length (image widths) at which confidence reaches 1 [0.001, 100.0]
+    #       full_length: 2.0
+    #     trunks:
+    #       # beta -> pi/2 of Eq. 6: max deviation of a trunk edge from vertical [0.0, 0.8]
+    #       vertical_tol_rad: 0.20943951023931956
+    #       # shortest trunk edge, fraction of image width [0.0, 1.0]
+    #       min_length: 0.04
+    #       # largest midpoint distance d_{w,e} (Eq. 4), fraction of width [0.0, 1.0]
+    #       max_pair_distance: 0.06
+    #       # largest angle Theta between the two edges of a trunk (Eq. 5) [0.0, 0.8]
+    #       max_pair_angle_rad: 0.10471975511965978
+    #       # candidates per segment in x-sorted order (bounds the pairing) [1, 64]
+    #       neighbours: 8
+    #       # cap on near-vertical segments considered (longest first) [2, 5000]
+    #       max_segments: 400
+    #     contour:
+    #       # eta_b^{*k}: 'outer' (paper: min x left, max x right) or 'inner'
+    #       extreme: 'outer'
+    #       # a bottom point must lie this far below P1 (fraction of height) [0.0, 1.0]
+    #       min_drop: 0.02
+    #       # eta points further than this many widths outside the image are clipped there [0.0, 10.0]
+    #       max_spread: 1.5
+    #     evidence:
+    #       # angle normaliser of delta (Eq. 14-15) [0.001, 1.6]
+    #       max_angle_rad: 0.2617993877991494
+    #       # distance normaliser of delta, fraction of image width [0.001, 2.0]
+    #       max_distance: 0.12
+    #       # largest normalised delta of an evidence line [0.0, 4.0]
+    #       max_delta: 1.0
+    #       # shortest evidence segment, fraction of image width [0.0, 1.0]
+    #       min_length: 0.02
+    #     road:
+    #       # also fill the contour wedge eta1-eta2-P1 (beyond the paper)
+    #       fill_wedge: true
+    #       # cap on surfaces S^j (lowest delta first) [1, 5000]
+    #       max_polygons: 300
+    #     colour:
+    #       # seed region (x0, x1, y0, y1) as fractions of width / height; above the bottom rows, where vehicle hoods are
+    #       seed_box: [0.38, 0.62, 0.62, 0.8]
+    #       # squared Mahalanobis distance of a road pixel [0.1, 100.0]
+    #       threshold: 4.0
+    #       # candidate seed boxes across the seed rows (1 = the fixed box) [1, 64]
+    #       seed_search: 1
+    #       # first and last centre of the candidate seed boxes (fraction of W)
+    #       seed_span: [0.2, 0.8]
+    #       # greenness penalty per unit of |x - 0.5| (fraction of width) of a candidate seed box: prefers the box ahead of the vehicle [0.0, 10.0]
+    #       centre_penalty: 0.05
+    #       # noise floor of the log-chromaticity model (added to the covariance as min_sigma**2 * I); JPEG and sensor noise set it, not the road [0.0001, 1.0]
+    #       min_sigma: 0.08
+    #       # Gaussian blur kernel before the colour model (odd, px) [1, 31]
+    #       blur: 5
+    #       # a component is road when it holds this share of the seed pixels [0.0, 1.0]
+    #       min_seed_share: 0.02
+    #       # re-fit the model once on the seed pixels within the threshold
+    #       refit: true
+    #       # road pixels may be at most this much greener (excess_green) than the seed median (>= 1 disables) [0.0, 1.0]
+    #       max_green_excess: 0.03
+    #       # fill holes of the colour road not connected to the image border
+    #       fill_holes: false
+    #       # opening kernel before the connected components (px at work size): cuts thin bridges from the road into the verge [1, 63]
+    #       open_px: 7
+    #       # closing kernel of the colour road (px at work size) [1, 63]
+    #       close_px: 7
+    #   fusion:
+    #     # multiplier of the bending confidence in the vote [0.0, 10.0]
+    #     bending_weight: 0.75
+    #     # a method below this confidence does not vote [0.0, 1.0]
+    #     min_confidence: 0.15
+    #     # the bending method (the only source of the slope) runs only when the forest confidence is below this; 1 = always (default), 0.3 = mask-only mode, about 3x faster [0.0, 1.0]
+    #     bending_gate: 1.0
