@@ -60,3 +60,13 @@ def test_cli_help_lists_every_registered_command():
     assert 'usage: bendpath' in result.stdout
     for name in COMMANDS:
         assert name in result.stdout
+
+
+def test_parameter_reference_is_in_sync_with_the_code():
+    """docs/parameters.md lists exactly what the nodes declare (regenerate it if not)."""
+    from bendpath_ros.nodes.config_files import HEADERS, render_markdown
+    text = (REPO / 'docs' / 'parameters.md').read_text()
+    for node in HEADERS:
+        assert f'### {node}\n\n{render_markdown(node)}' in text, (
+            'docs/parameters.md is stale: python -m bendpath_ros.nodes.config_files '
+            '--markdown')
