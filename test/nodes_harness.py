@@ -36,7 +36,14 @@ def ros_env(tmp_path: Path, domain: int) -> dict[str, str]:
 
 
 class NodeProcess:
-    """A node started as ``python -m bendpath_ros.nodes.<exe> --ros-args ...``."""
+    """A node started as ``python -m bendpath_ros.nodes.<exe> --ros-args ...``.
+
+    Every instance is remembered until closed, so that :func:`close_all` (called by
+    ``conftest.py`` at the end of the session) leaves no node behind even when a fixture
+    failed half-way: a stray node in a test's domain would answer the next run's probes.
+    """
+
+    running: list[NodeProcess] = []
 
     def __init__(self, exe: str, ros_args: list[str], env: dict[str, str], log: Path):
         self.log_path = log
@@ -44,6 +51,7 @@ class NodeProcess:
         self.proc = subprocess.Popen(
             [sys.executable, '-m', f'bendpath_ros.nodes.{exe}', '--ros-args', *ros_args],
             env=env, stdout=self._log, stderr=subprocess.STDOUT)
+        NodeProcess.running.append(self)
 
     def alive(self) -> bool:
         """Return True while the process runs."""
@@ -69,6 +77,14 @@ class NodeProcess:
             self.proc.kill()
             self.proc.wait(10)
         self._log.close()
+        if self in NodeProcess.running:
+            NodeProcess.running.remove(self)
+
+
+def close_all() -> None:
+    """Kill every node process that a test started and did not close."""
+    for process in list(NodeProcess.running):
+        process.close()
 
 
 class Probe:

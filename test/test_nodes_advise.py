@@ -129,9 +129,11 @@ class Rig:
 def advisory(tmp_path_factory):
     rig = Rig(tmp_path_factory.mktemp('advise'), 'advisory',
               ['-p', 'mode:=advisory', '-p', 'twist_stamped:=true'], twist=TwistStamped)
-    rig.warm_up()
-    yield rig
-    rig.close()
+    try:
+        rig.warm_up()
+        yield rig
+    finally:
+        rig.close()
 
 
 def speed(msg) -> float:

@@ -132,9 +132,11 @@ class Rig:
 @pytest.fixture(scope='module')
 def rig(tmp_path_factory):
     rig = Rig(tmp_path_factory.mktemp('perceive'))
-    yield rig
-    rig.probe.close()
-    rig.node.close()
+    try:
+        yield rig
+    finally:
+        rig.probe.close()
+        rig.node.close()
 
 
 def image_msg(array: np.ndarray, encoding: str, sec: int, nanosec: int, frame: str,
