@@ -59,7 +59,8 @@ class NodeProcess:
 
     def output(self) -> str:
         """Return what the process wrote to stdout and stderr so far."""
-        self._log.flush()
+        if not self._log.closed:
+            self._log.flush()
         return self.log_path.read_text()
 
     def interrupt(self, timeout: float = 20.0) -> int:

@@ -237,6 +237,6 @@ def test_filter_mode_adjusts_the_planner_speed(tmp_path):
         rig.slopes([0.2] * 20)
         assert speed(command(0.6)) == pytest.approx(0.9)  # filter_max_boost 0.3
         assert speed(command(0.0)) == 0.0  # a stopped planner is never moved
-        assert rig.node.interrupt() == 0
+        assert rig.node.interrupt() == 0, rig.node.output()
     finally:
         rig.close()
