@@ -3,13 +3,16 @@
 Usage::
 
     PYTHONPATH=. .venv/bin/python benchmarks/auto_timing.py DATA_DIR [--method auto]
-        [--count 60] [--repeat 3]
+        [--count 60] [--repeat 3] [--bending-gate 0.3 ...]
 
 DATA_DIR is searched recursively for ``*.jpg`` / ``*.png`` images other than label
 masks; every image is decoded once, resized to 640x480 (INTER_AREA), then timed from the
 decoded image to the label mask (the whole pipeline, including the internal
 downscaling).  Prints the median and p95 milliseconds per frame, the median of every
-stage reported in ``timings_ms`` and, for ``auto``, how often the bending method ran.
+stage reported in ``timings_ms`` and on how many frames a slope came out.
+With ``--bending-gate G1 G2 ...`` ``auto`` is timed once per value of
+``FusionConfig.bending_gate`` (1 = the default, bending on every frame for the slope; 0.3 =
+the mask-only mode), interleaved image by image so all of them see the same machine load.
 """
 
 from __future__ import annotations
@@ -35,9 +38,14 @@ def main() -> int:
     ap.add_argument('--method', default='auto')
     ap.add_argument('--count', type=int, default=60)
     ap.add_argument('--repeat', type=int, default=3)
+    ap.add_argument('--bending-gate', type=float, nargs='+', default=None, metavar='G',
+                    help='auto only: time each of these FusionConfig.bending_gate values')
     args = ap.parse_args()
     cv2.setNumThreads(1)
-    from bendpath_ros.core.pipeline import understand
+    from dataclasses import replace
+
+    from bendpath_ros.core.fusion import FusionConfig
+    from bendpath_ros.core.pipeline import PipelineConfig, understand
 
     paths = sorted(p for p in Path(args.data_dir).rglob('*')
                    if p.suffix.lower() in ('.jpg', '.png') and p.stem not in SKIP)
@@ -47,23 +55,32 @@ def main() -> int:
     if not images:
         print(f'no images under {args.data_dir}')
         return 2
-    understand(images[0], args.method)  # warm-up (detector construction, imports)
-    total, stages, bending_ran = [], {}, 0
+    gates = args.bending_gate if args.method == 'auto' and args.bending_gate else [None]
+    configs = {g: None if g is None else replace(PipelineConfig(),
+                                                  fusion=FusionConfig(bending_gate=g))
+               for g in gates}
+    for config in configs.values():
+        understand(images[0], args.method, config)  # warm-up (detector set-up, imports)
+    total = {g: [] for g in gates}
+    stages = {g: {} for g in gates}
+    slopes = dict.fromkeys(gates, 0)
     for _ in range(args.repeat):
         for im in images:
-            t0 = time.perf_counter()
-            r = understand(im, args.method)
-            total.append((time.perf_counter() - t0) * 1e3)
-            for k, v in r.timings_ms.items():
-                stages.setdefault(k, []).append(v)
-            bending_ran += r.details.get('bending') is not None if args.method == 'auto' else 0
-    print(f'{args.method} at 640x480, {len(images)} images x {args.repeat}, one core: '
-          f'median {np.median(total):.1f} ms, p95 {np.percentile(total, 95):.1f} ms, '
-          f'max {np.max(total):.1f} ms')
-    print('stages (median ms): ' + ', '.join(f'{k} {np.median(v):.2f}'
-                                             for k, v in stages.items()))
-    if args.method == 'auto':
-        print(f'bending ran on {bending_ran} of {len(total)} frames')
+            for g, config in configs.items():
+                t0 = time.perf_counter()
+                r = understand(im, args.method, config)
+                total[g].append((time.perf_counter() - t0) * 1e3)
+                for k, v in r.timings_ms.items():
+                    stages[g].setdefault(k, []).append(v)
+                slopes[g] += r.slope_rad is not None
+    for g in gates:
+        label = args.method if g is None else f'{args.method} (bending_gate {g:g})'
+        t = total[g]
+        print(f'{label} at 640x480, {len(images)} images x {args.repeat}, one core: '
+              f'median {np.median(t):.1f} ms, p95 {np.percentile(t, 95):.1f} ms, '
+              f'max {np.max(t):.1f} ms; a slope on {slopes[g]} of {len(t)} frames')
+        print('  stages (median ms): ' + ', '.join(f'{k} {np.median(v):.2f}'
+                                                 for k, v in stages[g].items()))
     return 0
 
 
