@@ -195,7 +195,7 @@
     #     # a segment supports a sloped vanishing point only when it misses the MVP by at least this angular residual (rad) [0.0, 0.5]
     #     rival_margin_rad: 0.04363323129985824
     #     # least consensus support (pixels of segment length) on EACH side of the MVP-VP3 vanishing line for a sloped surface vanishing point [0.0, 100000.0]
-    #     min_side_support_px: 40.0
+    #     min_side_support_px: 50.0
     #     # transverse boards: segments within this angle (rad) of the image horizontal [0.0, 0.5]
     #     board_max_tilt_rad: 0.13962634015954636
     #     # transverse boards: least length as a fraction of the image width [0.0, 1.0]
@@ -243,9 +243,17 @@
     #     # board widths: the far width line meets the near plane's farthest board width within this relative tolerance [0.0, 10.0]
     #     width_anchor_tol: 0.3
     #     # board widths: least length (pixels) of far boards voting in the winning slope window [0.0, 100000.0]
-    #     width_min_support_px: 150.0
+    #     width_min_support_px: 250.0
     #     # crest: without far support, a near plane whose farthest board is wider than this fraction of the image width ends at a crest (hidden down-slope) [0.0, 1.0]
     #     crest_min_width_frac: 0.08
+    #     # board widths: convert the far horizon row to G with the focal prior focal_frac * max(H, W) instead of the vanishing-point focal estimate (measured: smaller errors; the estimate is noisy)
+    #     width_focal_prior: true
+    #     # crest check: the rows probed for the path's continuation, as fractions (lo, hi) of the way from the near plane's vanishing row down to its farthest board
+    #     crest_probe_rows: [0.2, 0.5]
+    #     # crest check: a crest is refuted when, in the probed rows, pixels coloured like the near path (rather than like the ground beside it) cover at least this fraction of the path width the near plane predicts there (the path reaches its horizon: flat ahead); 0 = off [0.0, 10.0]
+    #     crest_path_frac: 0.8
+    #     # crest check: least colour distance (grey levels) between the near path and the ground beside it for the check to decide [0.0, 255.0]
+    #     crest_min_contrast: 12.0
     #     # least support (pixels of segment length) in the winning window for a non-horizontal slope [0.0, 100000.0]
     #     min_support_px: 60.0
     #   bending:

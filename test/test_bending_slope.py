@@ -299,3 +299,57 @@ def test_near_board_plane_is_not_captured_by_many_far_boards(slope_deg, start_m)
     mvp = _vp(spec, [0, 0, 1])
     planes = board_edge_planes(seg, (spec.height, spec.width), horizon_row=mvp[1] / mvp[2])
     np.testing.assert_allclose(planes[0].vp[:2], mvp[:2] / mvp[2], atol=3.0)
+
+
+def _painted_path(spec, z_path_end):
+    """Image ``(H, W, 3)`` of a flat path (brown) on ground (ochre), path drawn to ``z_path_end``.
+
+    The path is 1.6 m wide (as :func:`_plank_path`); beyond ``z_path_end`` only ground is
+    seen (a crest hides what follows) or, with a large ``z_path_end``, the path reaches the
+    horizon (flat ahead).
+    """
+    import cv2
+
+    cam = camera_of(spec)
+    img = np.zeros((spec.height, spec.width, 3), np.uint8)
+    img[:] = (60, 150, 190)                                          # ground
+    z = np.array([1.0, z_path_end])
+    left = cam.project(np.stack([np.full(2, -0.8), np.zeros(2), z], axis=1))
+    right = cam.project(np.stack([np.full(2, 0.8), np.zeros(2), z], axis=1))
+    poly = np.array([left[0], left[1], right[1], right[0]])
+    cv2.fillPoly(img, [np.round(poly).astype(np.int32)], (40, 70, 110))   # path
+    return img
+
+
+@pytest.mark.parametrize('far_path', [True, False])
+def test_crest_needs_the_path_to_end_in_the_image(far_path):
+    """Far boards missed by LSD on a flat path: no crest; a path that ends is one."""
+    from bendpath_ros.core.slope import board_edge_planes, board_width_slope, path_coverage
+
+    spec = SceneSpec(focal_px=520.0, pitch_rad=0.1)
+    seg = _plank_path(spec, 0.0, 8.0, z_end=7.0)          # boards up to 7 m only
+    shape = (spec.height, spec.width)
+    mvp = _vp(spec, [0, 0, 1])
+    planes = board_edge_planes(seg, shape, horizon_row=mvp[1] / mvp[2])
+    args = (seg, planes[0], _vp(spec, [0, 1, 0]), _vp(spec, [1, 0, 0]), shape, spec.focal_px)
+    assert board_width_slope(*args).kind == 'crest'       # without the image: a crest
+    img = _painted_path(spec, 500.0 if far_path else 7.0)
+    cov = path_coverage(img, planes[0], planes[0].y_range[0])
+    bw = board_width_slope(*args, image=img)
+    if far_path:
+        assert cov >= SlopeConfig().crest_path_frac
+        assert bw.kind == 'none' and bw.slope_rad is None
+    else:
+        assert cov < 0.2
+        assert bw.kind == 'crest' and bw.slope_rad < -np.deg2rad(2.0)
+
+
+def test_path_coverage_without_contrast_is_no_evidence():
+    from bendpath_ros.core.slope import board_edge_planes, path_coverage
+
+    spec = SceneSpec(focal_px=520.0, pitch_rad=0.1)
+    seg = _plank_path(spec, 0.0, 8.0, z_end=7.0)
+    mvp = _vp(spec, [0, 0, 1])
+    planes = board_edge_planes(seg, (spec.height, spec.width), horizon_row=mvp[1] / mvp[2])
+    grey = np.full((spec.height, spec.width), 120, np.uint8)
+    assert path_coverage(grey, planes[0], planes[0].y_range[0]) is None

@@ -510,7 +510,8 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
         # it has evidence; the far band is re-detected at full resolution.
         far_seg = far_band_segments(image, planes[0], cfg.slope)
         board_width = board_width_slope(np.concatenate([seg, far_seg]), planes[0], van.vp3,
-                                        van.vp2, shape, van.focal_px, cfg.slope)
+                                        van.vp2, shape, van.focal_px, cfg.slope,
+                                        image=image)
         dom = with_board_width(dom, board_width, van.confidence, cfg.slope)
     timer.lap('slope')
 

@@ -53,7 +53,11 @@ Dominant slope of a frame
    far kerbs and rails are seldom whole segments, ropes sag, bends shift them sideways).
    The band where the far boards are is re-detected at full resolution
    (:func:`far_band_segments`; they are 1-2 px thin).  A near plane that ends while its
-   boards are still wide, with no far boards, ends at a crest: a hidden down-slope.
+   boards are still wide, with no far boards, ends at a crest: a hidden down-slope --
+   unless the image shows the path continuing to the near plane's horizon
+   (:func:`path_coverage`: path-coloured pixels across the width the near plane predicts
+   there; far boards LSD misses do not hide the path's surface).  The far horizon row is
+   turned into ``G`` with the focal prior (:attr:`SlopeConfig.width_focal_prior`).
 
 Measured with ``python -m bendpath_ros.evaluation.bending_slope --frames 200`` (rays),
 seeds 7000.. / 9000..: steps 1-3 alone gave sign right on 0.33 / 0.32 of the frames
@@ -65,6 +69,18 @@ does not see at all (sub-pixel beyond 15-20 m; the verdict is then 'none' and st
 decide, right on under 0.2 of the sloped frames), bends (boards rotate and leave the
 lateral window; rails + bend about 0.4), and the crest bound firing on flat frames whose
 far boards are missed (none of those kept flat).
+
+With the crest check (:func:`path_coverage`, threshold 0.8), the focal prior for the
+board widths, ``width_min_support_px`` 150 -> 250 and ``min_side_support_px`` 40 -> 50
+(same command, same seeds, against the code before in the same session): sign right
+0.682 -> 0.691 (7000) / 0.556 -> 0.556 (9000), flat kept flat 0.736 -> 0.806 / 0.650 ->
+0.733, median abs. error (deg) for true 3-6 / 6-9 / >= 9 deg: 3.57 / 4.65 / 6.17 -> 3.32 /
+2.25 / 4.06 (7000) and 3.88 / 5.74 / 5.50 -> 3.61 / 6.24 / 2.93 (9000).  Each change alone
+was measured on both banks (the focal prior alone: errors down, flat 0.736 -> 0.708 on
+7000; the crest check is what brings the flat frames back).  Per-frame time at 640x480
++0.1-0.2 ms (``python -m bendpath_ros.evaluation.bending_timing --frames 40 --repeat
+3``).  Flat frames still lost: a far width line fitted to clutter on bends, and the
+Eq. 32 consensus giving 2-5 deg on frames without board-width evidence.
 
 Measured (``python -m bendpath_ros.evaluation.bending_slope``): the two estimators of G
 agree to a few hundredths of a degree on the generated scenes (Psi lies near the image
@@ -134,7 +150,7 @@ class SlopeConfig:
         'description': 'a segment supports a sloped vanishing point only when it misses the '
                        'MVP by at least this angular residual (rad)',
         'range': (0.0, 0.5)})
-    min_side_support_px: float = field(default=40.0, metadata={
+    min_side_support_px: float = field(default=50.0, metadata={
         'description': 'least consensus support (pixels of segment length) on EACH side '
                        'of the MVP-VP3 vanishing line for a sloped surface vanishing point',
         'range': (0.0, 1e5)})
@@ -228,7 +244,7 @@ class SlopeConfig:
         'description': "board widths: the far width line meets the near plane's farthest "
                        'board width within this relative tolerance',
         'range': (0.0, 10.0)})
-    width_min_support_px: float = field(default=150.0, metadata={
+    width_min_support_px: float = field(default=250.0, metadata={
         'description': 'board widths: least length (pixels) of far boards voting in the '
                        'winning slope window',
         'range': (0.0, 1e5)})
@@ -237,6 +253,24 @@ class SlopeConfig:
                        'wider than this fraction of the image width ends at a crest '
                        '(hidden down-slope)',
         'range': (0.0, 1.0)})
+    width_focal_prior: bool = field(default=True, metadata={
+        'description': 'board widths: convert the far horizon row to G with the focal '
+                       'prior focal_frac * max(H, W) instead of the vanishing-point focal '
+                       'estimate (measured: smaller errors; the estimate is noisy)'})
+    crest_probe_rows: tuple[float, float] = field(default=(0.2, 0.5), metadata={
+        'description': "crest check: the rows probed for the path's continuation, as "
+                       "fractions (lo, hi) of the way from the near plane's vanishing row "
+                       'down to its farthest board'})
+    crest_path_frac: float = field(default=0.8, metadata={
+        'description': 'crest check: a crest is refuted when, in the probed rows, pixels '
+                       'coloured like the near path (rather than like the ground beside it) '
+                       'cover at least this fraction of the path width the near plane '
+                       'predicts there (the path reaches its horizon: flat ahead); 0 = off',
+        'range': (0.0, 10.0)})
+    crest_min_contrast: float = field(default=12.0, metadata={
+        'description': 'crest check: least colour distance (grey levels) between the near '
+                       'path and the ground beside it for the check to decide',
+        'range': (0.0, 255.0)})
     min_support_px: float = field(default=60.0, metadata={
         'description': 'least support (pixels of segment length) in the winning window for '
                        'a non-horizontal slope',
@@ -935,8 +969,8 @@ def _far_width_line(yf: np.ndarray, wf: np.ndarray, y_a: float, w_a: float,
 
 def board_width_slope(segments: np.ndarray, near: EdgePlane, vp3: np.ndarray,
                       vp2: np.ndarray, image_shape: tuple[int, int],
-                      focal_px: float | None, config: SlopeConfig | None = None
-                      ) -> BoardWidthSlope:
+                      focal_px: float | None, config: SlopeConfig | None = None,
+                      image: np.ndarray | None = None) -> BoardWidthSlope:
     """Slope of the path ahead from the image widths of its transverse boards.
 
     Boards of equal physical width ``W_b`` lying on one plane ``n . X = d`` have image width
@@ -958,8 +992,13 @@ def board_width_slope(segments: np.ndarray, near: EdgePlane, vp3: np.ndarray,
     Without such a line, a near plane whose farthest board is still wider than
     :attr:`SlopeConfig.crest_min_width_frac` of the image width ends at a crest: a
     down-slope steeper than the depression ``delta`` of the crest ray below the near plane
-    hides itself, so ``G = -delta`` (a bound, ``kind = 'crest'``).  Otherwise
-    ``kind = 'none'`` (no evidence: far boards too thin to see).
+    hides itself, so ``G = -delta`` (a bound, ``kind = 'crest'``) -- unless ``image`` is
+    given and the path visibly continues to the near plane's horizon
+    (:func:`path_coverage` >= :attr:`SlopeConfig.crest_path_frac`: flat ahead, its far
+    boards merely too thin for LSD).  Otherwise ``kind = 'none'`` (no evidence).
+    ``G`` uses the focal prior ``focal_frac * max(H, W)`` when
+    :attr:`SlopeConfig.width_focal_prior` (the default; measured more accurate than the
+    vanishing-point estimate on the generated scenes).
 
     Parameters
     ----------
@@ -969,6 +1008,8 @@ def board_width_slope(segments: np.ndarray, near: EdgePlane, vp3: np.ndarray,
     image_shape : (H, W)
     focal_px : estimated focal length or None (:func:`focal_length`).
     config : SlopeConfig, optional
+    image : (H, W) or (H, W, C) array, optional
+        The frame, for the crest check (without it a crest is never refuted).
 
     Returns
     -------
@@ -1009,7 +1050,7 @@ def board_width_slope(segments: np.ndarray, near: EdgePlane, vp3: np.ndarray,
            & (yb > y_hn - cfg.far_band_above_frac * image_shape[0])
            & (np.abs(xb - x_a) <= 0.5 * w_a + cfg.width_lateral_frac * w))
     yf, wf = yb[far], wb[far]
-    f = focal_length(image_shape, focal_px, cfg)
+    f = focal_length(image_shape, None if cfg.width_focal_prior else focal_px, cfg)
 
     def _slopes(rows: np.ndarray) -> np.ndarray:
         horiz = np.stack([np.zeros_like(rows), np.ones_like(rows), -rows], axis=1)
@@ -1027,8 +1068,86 @@ def board_width_slope(segments: np.ndarray, near: EdgePlane, vp3: np.ndarray,
     if w_a >= cfg.crest_min_width_frac * w:
         delta = float(_slopes(np.array([y_a]))[0])
         if delta < -cfg.dead_band_rad:
+            if image is not None and cfg.crest_path_frac > 0:
+                cov = path_coverage(image, near, y_a, cfg)
+                if cov is not None and cov >= cfg.crest_path_frac:
+                    return no_far       # the path reaches its horizon: no crest
             return BoardWidthSlope(delta, 'crest', float('nan'), 0.0, y_a, w_a)
     return no_far
+
+
+def path_coverage(image: np.ndarray, near: EdgePlane, y_a: float,
+                  config: SlopeConfig | None = None) -> float | None:
+    """How much of the path the near plane predicts above its farthest board looks like path.
+
+    On a flat path the surface continues up to the near plane's vanishing row ``y_h``: at a
+    row ``y`` between ``y_h`` and the farthest board row ``y_a`` the path is about
+    ``w_a (y - y_h) / (y_a - y_h)`` wide even where its boards are too thin for LSD.  Over a
+    crest the ground beyond is hidden below the line of sight (a visible down-slope ends at
+    its own, lower, vanishing row), so those rows show what lies behind.  The reference
+    colours are the near path's (between its edges, the rows from ``y_a`` a quarter of the
+    way down to the image bottom, inner 80 %) and the ground's beside it (from 0.1 to 0.6
+    path widths outside each edge, same rows); a probed pixel is path-like when it is
+    nearer the path colour.  Probed: the rows :attr:`SlopeConfig.crest_probe_rows` of the
+    way from ``y_h`` down to ``y_a``, columns within half the predicted width plus
+    :attr:`SlopeConfig.width_lateral_frac` of the image width of the path centre (a bend
+    shifts the path sideways).
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, C) array.
+    near : EdgePlane, the near board plane.
+    y_a : float, row of its farthest board.
+    config : SlopeConfig, optional
+
+    Returns
+    -------
+    float or None
+        Median over the probed rows of (path-like pixels / predicted path width); None
+        when the reference colours differ by less than
+        :attr:`SlopeConfig.crest_min_contrast` or the rows are degenerate (no evidence).
+    """
+    cfg = config or SlopeConfig()
+    img = np.asarray(image)
+    img = img.reshape(img.shape[0], img.shape[1], -1).astype(np.float32)
+    h, w = img.shape[0], img.shape[1]
+    y_h = float(near.vp[1] / near.vp[2])
+    lo, hi = cfg.crest_probe_rows
+    r0 = int(np.ceil(y_h + lo * (y_a - y_h)))
+    r1 = int(np.floor(y_h + hi * (y_a - y_h)))
+    ref1 = int(min(h, np.ceil(y_a + 0.25 * (h - y_a))))
+    if not (0 <= r0 <= r1 < h and y_a < h - 2 and ref1 > int(y_a) + 1):
+        return None
+    cols = np.arange(w, dtype=np.float64)
+    # Reference colours from the near plane's rows below y_a.
+    yr = np.arange(int(np.ceil(y_a)), ref1, dtype=np.float64)
+    xl, xr = _edge_x(near.left, yr), _edge_x(near.right, yr)
+    pw = xr - xl
+    inner = ((cols[None, :] > xl[:, None] + 0.1 * pw[:, None])
+             & (cols[None, :] < xr[:, None] - 0.1 * pw[:, None]))
+    side = (((cols[None, :] < xl[:, None] - 0.1 * pw[:, None])
+             & (cols[None, :] > xl[:, None] - 0.6 * pw[:, None]))
+            | ((cols[None, :] > xr[:, None] + 0.1 * pw[:, None])
+               & (cols[None, :] < xr[:, None] + 0.6 * pw[:, None])))
+    band = img[yr.astype(np.int64)]
+    if inner.sum() < 4 or side.sum() < 4:
+        return None
+    c_path = band[inner].mean(axis=0)
+    c_ground = band[side].mean(axis=0)
+    if float(np.linalg.norm(c_path - c_ground)) < cfg.crest_min_contrast:
+        return None
+    # Probed rows above y_a: the predicted path and the lateral window around it.
+    yp = np.arange(r0, r1 + 1, dtype=np.float64)
+    xl, xr = _edge_x(near.left, yp), _edge_x(near.right, yp)
+    pw = np.maximum(xr - xl, 1.0)
+    half = 0.5 * pw + cfg.width_lateral_frac * w
+    xc = 0.5 * (xl + xr)
+    win = np.abs(cols[None, :] - xc[:, None]) <= half[:, None]
+    probe = img[yp.astype(np.int64)]
+    d_path = np.linalg.norm(probe - c_path, axis=2)
+    d_ground = np.linalg.norm(probe - c_ground, axis=2)
+    like = win & (d_path < d_ground)
+    return float(np.median(like.sum(axis=1) / pw))
 
 
 def far_band_segments(image: np.ndarray, near: EdgePlane, config: SlopeConfig | None = None
