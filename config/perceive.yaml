@@ -254,6 +254,10 @@
     #     crest_path_frac: 0.8
     #     # crest check: least colour distance (grey levels) between the near path and the ground beside it for the check to decide [0.0, 255.0]
     #     crest_min_contrast: 12.0
+    #     # rise check: the rows probed above the near plane's vanishing row, as fractions (lo, hi) of the distance from it down to its farthest board
+    #     rise_probe_rows: [0.1, 0.4]
+    #     # rise check: an up-slope verdict is dropped (flat) when fewer path-coloured pixels than this (median per probed row) lie above the near plane's vanishing row near its column; 0 = off [0.0, 10000.0]
+    #     rise_min_px: 2.0
     #     # least support (pixels of segment length) in the winning window for a non-horizontal slope [0.0, 100000.0]
     #     min_support_px: 60.0
     #   bending:

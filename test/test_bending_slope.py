@@ -353,3 +353,42 @@ def test_path_coverage_without_contrast_is_no_evidence():
     planes = board_edge_planes(seg, (spec.height, spec.width), horizon_row=mvp[1] / mvp[2])
     grey = np.full((spec.height, spec.width), 120, np.uint8)
     assert path_coverage(grey, planes[0], planes[0].y_range[0]) is None
+
+
+@pytest.mark.parametrize('rise_deg', [0.0, 6.0])
+def test_an_up_slope_must_show_its_path_above_the_near_horizon(rise_deg):
+    """A flat path ends at the near horizon (no rise); a rising one continues above it."""
+    import cv2
+
+    from bendpath_ros.core.slope import (
+        DominantSlope,
+        board_edge_planes,
+        path_above_horizon,
+        without_unseen_rise,
+    )
+
+    spec = SceneSpec(focal_px=520.0, pitch_rad=0.1)
+    seg = _plank_path(spec, 0.0, 8.0, z_end=7.0)
+    mvp = _vp(spec, [0, 0, 1])
+    planes = board_edge_planes(seg, (spec.height, spec.width), horizon_row=mvp[1] / mvp[2])
+    img = _painted_path(spec, 500.0)                      # flat to the horizon
+    if rise_deg:
+        cam = camera_of(spec)
+        s = np.array([0.0, 300.0])                          # arc length from 8 m on
+        g = np.deg2rad(rise_deg)
+        z, y = 8.0 + s * np.cos(g), s * np.sin(g)
+        left = cam.project(np.stack([np.full(2, -0.8), y, z], axis=1))
+        right = cam.project(np.stack([np.full(2, 0.8), y, z], axis=1))
+        poly = np.array([left[0], left[1], right[1], right[0]])
+        cv2.fillPoly(img, [np.round(poly).astype(np.int32)], (40, 70, 110))
+    above = path_above_horizon(img, planes[0], planes[0].y_range[0])
+    up = DominantSlope(np.deg2rad(5.0), 'accelerate', 0.8, 100.0, None)
+    down = DominantSlope(np.deg2rad(-5.0), 'brake', 0.8, 100.0, None)
+    kept = without_unseen_rise(up, above)
+    assert without_unseen_rise(down, above) is down          # only up-slopes are checked
+    if rise_deg:
+        assert above >= SlopeConfig().rise_min_px
+        assert kept is up
+    else:
+        assert above < SlopeConfig().rise_min_px
+        assert kept.slope_rad == 0.0 and kept.motion == 'maintain'

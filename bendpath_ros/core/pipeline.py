@@ -67,10 +67,12 @@ from bendpath_ros.core.slope import (
     dominant_slope,
     far_band_segments,
     focal_length,
+    path_above_horizon,
     refine_mvp,
     sloped_vp_candidates,
     surface_slopes,
     with_board_width,
+    without_unseen_rise,
 )
 from bendpath_ros.core.types import Label, SceneUnderstanding, Surface
 from bendpath_ros.core.vanishing import (
@@ -513,6 +515,10 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
                                         van.vp2, shape, van.focal_px, cfg.slope,
                                         image=image)
         dom = with_board_width(dom, board_width, van.confidence, cfg.slope)
+        if dom.slope_rad is not None and dom.slope_rad > cfg.slope.dead_band_rad:
+            # An up-slope must show its path above the near horizon (Eq. 30).
+            dom = without_unseen_rise(dom, path_above_horizon(
+                image, planes[0], planes[0].y_range[0], cfg.slope), cfg.slope)
     timer.lap('slope')
 
     surfaces = tuple(sorted(manh, key=lambda s: s.kind != 'overhead') + bending)

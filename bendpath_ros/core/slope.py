@@ -58,6 +58,10 @@ Dominant slope of a frame
    (:func:`path_coverage`: path-coloured pixels across the width the near plane predicts
    there; far boards LSD misses do not hide the path's surface).  The far horizon row is
    turned into ``G`` with the focal prior (:attr:`SlopeConfig.width_focal_prior`).
+5. Rise check (:func:`path_above_horizon`, :func:`without_unseen_rise`): a flat path ends
+   at the near plane's vanishing row, a rising one continues above it (its vanishing line
+   is higher, Eq. 30); an up-slope verdict with no path-coloured pixels above the near
+   horizon becomes horizontal.
 
 Measured with ``python -m bendpath_ros.evaluation.bending_slope --frames 200`` (rays),
 seeds 7000.. / 9000..: steps 1-3 alone gave sign right on 0.33 / 0.32 of the frames
@@ -71,16 +75,17 @@ lateral window; rails + bend about 0.4), and the crest bound firing on flat fram
 far boards are missed (none of those kept flat).
 
 With the crest check (:func:`path_coverage`, threshold 0.8), the focal prior for the
-board widths, ``width_min_support_px`` 150 -> 250 and ``min_side_support_px`` 40 -> 50
-(same command, same seeds, against the code before in the same session): sign right
-0.682 -> 0.691 (7000) / 0.556 -> 0.556 (9000), flat kept flat 0.736 -> 0.806 / 0.650 ->
-0.733, median abs. error (deg) for true 3-6 / 6-9 / >= 9 deg: 3.57 / 4.65 / 6.17 -> 3.32 /
-2.25 / 4.06 (7000) and 3.88 / 5.74 / 5.50 -> 3.61 / 6.24 / 2.93 (9000).  Each change alone
-was measured on both banks (the focal prior alone: errors down, flat 0.736 -> 0.708 on
-7000; the crest check is what brings the flat frames back).  Per-frame time at 640x480
-+0.1-0.2 ms (``python -m bendpath_ros.evaluation.bending_timing --frames 40 --repeat
-3``).  Flat frames still lost: a far width line fitted to clutter on bends, and the
-Eq. 32 consensus giving 2-5 deg on frames without board-width evidence.
+board widths, ``width_min_support_px`` 150 -> 250, ``min_side_support_px`` 40 -> 50 and
+the rise check (step 5) (same command and seeds, against the code before, same session):
+sign right 0.682 -> 0.691 (7000) / 0.556 -> 0.556 (9000); flat kept flat 0.736 -> 0.889 /
+0.650 -> 0.817; median abs. error (deg) for true 3-6 / 6-9 / >= 9 deg: 3.57 / 4.65 /
+6.17 -> 3.32 / 2.25 / 4.06 (7000), 3.88 / 5.74 / 5.50 -> 3.61 / 6.24 / 2.93 (9000).  Alone,
+the focal prior lowered the errors (flat 0.736 -> 0.708 on 7000), the crest check and the
+rise check brought the flat frames back (the rise check alone: flat +0.08 / +0.08, no
+sloped frame lost).  Per-frame time at 640x480: slope stage +1.7 ms, total +0.1-0.5 ms
+(``python -m bendpath_ros.evaluation.bending_timing --frames 40 --repeat 3``).  Flat
+frames still lost: a far width line fitted to clutter on bends (down-slope verdicts the
+rise check cannot veto), crests on flat bends whose path turns out of the probed window.
 
 Measured (``python -m bendpath_ros.evaluation.bending_slope``): the two estimators of G
 agree to a few hundredths of a degree on the generated scenes (Psi lies near the image
@@ -271,6 +276,15 @@ class SlopeConfig:
         'description': 'crest check: least colour distance (grey levels) between the near '
                        'path and the ground beside it for the check to decide',
         'range': (0.0, 255.0)})
+    rise_probe_rows: tuple[float, float] = field(default=(0.1, 0.4), metadata={
+        'description': "rise check: the rows probed above the near plane's vanishing row, "
+                       'as fractions (lo, hi) of the distance from it down to its farthest '
+                       'board'})
+    rise_min_px: float = field(default=2.0, metadata={
+        'description': 'rise check: an up-slope verdict is dropped (flat) when fewer '
+                       'path-coloured pixels than this (median per probed row) lie above '
+                       "the near plane's vanishing row near its column; 0 = off",
+        'range': (0.0, 1e4)})
     min_support_px: float = field(default=60.0, metadata={
         'description': 'least support (pixels of segment length) in the winning window for '
                        'a non-horizontal slope',
@@ -1076,6 +1090,102 @@ def board_width_slope(segments: np.ndarray, near: EdgePlane, vp3: np.ndarray,
     return no_far
 
 
+def _path_colours(image: np.ndarray, near: EdgePlane, y_a: float, cfg: SlopeConfig
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Image as float ``(H, W, C)`` and the near path's and the ground's mean colours ``(C,)``.
+
+    Path: between the near plane's edges (inner 80 %), the rows from its farthest board
+    ``y_a`` a quarter of the way down to the image bottom; ground: 0.1 to 0.6 path widths
+    outside each edge on the same rows.  None when degenerate or when the two differ by
+    less than :attr:`SlopeConfig.crest_min_contrast`.
+    """
+    img = np.asarray(image)
+    img = img.reshape(img.shape[0], img.shape[1], -1).astype(np.float32)
+    h, w = img.shape[0], img.shape[1]
+    ref1 = int(min(h, np.ceil(y_a + 0.25 * (h - y_a))))
+    if not (0 <= y_a < h - 2 and ref1 > int(np.ceil(y_a)) + 1):
+        return None
+    cols = np.arange(w, dtype=np.float64)
+    yr = np.arange(int(np.ceil(y_a)), ref1, dtype=np.float64)
+    xl, xr = _edge_x(near.left, yr), _edge_x(near.right, yr)
+    pw = xr - xl
+    inner = ((cols[None, :] > xl[:, None] + 0.1 * pw[:, None])
+             & (cols[None, :] < xr[:, None] - 0.1 * pw[:, None]))
+    side = (((cols[None, :] < xl[:, None] - 0.1 * pw[:, None])
+             & (cols[None, :] > xl[:, None] - 0.6 * pw[:, None]))
+            | ((cols[None, :] > xr[:, None] + 0.1 * pw[:, None])
+               & (cols[None, :] < xr[:, None] + 0.6 * pw[:, None])))
+    if inner.sum() < 4 or side.sum() < 4:
+        return None
+    band = img[yr.astype(np.int64)]
+    c_path = band[inner].mean(axis=0)
+    c_ground = band[side].mean(axis=0)
+    if float(np.linalg.norm(c_path - c_ground)) < cfg.crest_min_contrast:
+        return None
+    return img, c_path, c_ground
+
+
+def path_above_horizon(image: np.ndarray, near: EdgePlane, y_a: float,
+                       config: SlopeConfig | None = None) -> float | None:
+    """Path-coloured pixels per row just above the near plane's vanishing row.
+
+    A flat path ends at the near plane's vanishing row ``y_h`` and a down-slope below it;
+    only a path rising ahead (its vanishing line is higher, Eq. 30) shows its surface above
+    ``y_h``.  Probed: the rows :attr:`SlopeConfig.rise_probe_rows` of the distance
+    ``y_a - y_h`` above ``y_h``, columns within :attr:`SlopeConfig.width_lateral_frac` of
+    the image width of the vanishing point's column; path-like as in
+    :func:`path_coverage` (colours from :func:`_path_colours`).
+
+    Rows that are path-like also beyond twice that window (haze, a treeline band of the
+    path's colour) are background and left out.
+
+    Returns
+    -------
+    float or None
+        Median over the probed rows of the number of path-like pixels; None without
+        contrast or rows, or when over half the rows are background (no evidence).
+    """
+    cfg = config or SlopeConfig()
+    ref = _path_colours(image, near, y_a, cfg)
+    if ref is None:
+        return None
+    img, c_path, c_ground = ref
+    h, w = img.shape[0], img.shape[1]
+    y_h = float(near.vp[1] / near.vp[2])
+    x_h = float(near.vp[0] / near.vp[2])
+    lo, hi = cfg.rise_probe_rows
+    r0 = int(np.ceil(y_h - hi * (y_a - y_h)))
+    r1 = int(np.floor(y_h - lo * (y_a - y_h)))
+    if not 0 <= r0 <= r1 < h:
+        return None
+    dx = np.abs(np.arange(w, dtype=np.float64) - x_h)
+    win = dx <= cfg.width_lateral_frac * w
+    out = dx > 2.0 * cfg.width_lateral_frac * w
+    probe = img[r0:r1 + 1]
+    like = (np.linalg.norm(probe - c_path, axis=2) < np.linalg.norm(probe - c_ground, axis=2))
+    # A row coloured like the path far outside the window too is background (haze, a
+    # treeline band), not the path: such rows are no evidence either way.
+    local = like[:, out].mean(axis=1) < 0.5 if out.any() else np.ones(like.shape[0], bool)
+    if local.sum() < 0.5 * like.shape[0]:
+        return None
+    return float(np.median(like[local][:, win].sum(axis=1)))
+
+
+def without_unseen_rise(dom: DominantSlope, above_px: float | None,
+                        config: SlopeConfig | None = None) -> DominantSlope:
+    """Drop an up-slope verdict when no path is seen above the near horizon.
+
+    ``above_px`` from :func:`path_above_horizon`; below :attr:`SlopeConfig.rise_min_px`
+    an up-slope ``dom`` becomes horizontal (``maintain``, same confidence); anything else
+    (None: no evidence, down-slopes, flat) is returned unchanged.
+    """
+    cfg = config or SlopeConfig()
+    if (dom.slope_rad is None or dom.slope_rad <= cfg.dead_band_rad or above_px is None
+            or cfg.rise_min_px <= 0 or above_px >= cfg.rise_min_px):
+        return dom
+    return replace(dom, slope_rad=0.0, motion=motion_for_slope(0.0, cfg.dead_band_rad))
+
+
 def path_coverage(image: np.ndarray, near: EdgePlane, y_a: float,
                   config: SlopeConfig | None = None) -> float | None:
     """How much of the path the near plane predicts above its farthest board looks like path.
@@ -1108,34 +1218,18 @@ def path_coverage(image: np.ndarray, near: EdgePlane, y_a: float,
         :attr:`SlopeConfig.crest_min_contrast` or the rows are degenerate (no evidence).
     """
     cfg = config or SlopeConfig()
-    img = np.asarray(image)
-    img = img.reshape(img.shape[0], img.shape[1], -1).astype(np.float32)
+    ref = _path_colours(image, near, y_a, cfg)
+    if ref is None:
+        return None
+    img, c_path, c_ground = ref
     h, w = img.shape[0], img.shape[1]
     y_h = float(near.vp[1] / near.vp[2])
     lo, hi = cfg.crest_probe_rows
     r0 = int(np.ceil(y_h + lo * (y_a - y_h)))
     r1 = int(np.floor(y_h + hi * (y_a - y_h)))
-    ref1 = int(min(h, np.ceil(y_a + 0.25 * (h - y_a))))
-    if not (0 <= r0 <= r1 < h and y_a < h - 2 and ref1 > int(y_a) + 1):
+    if not 0 <= r0 <= r1 < h:
         return None
     cols = np.arange(w, dtype=np.float64)
-    # Reference colours from the near plane's rows below y_a.
-    yr = np.arange(int(np.ceil(y_a)), ref1, dtype=np.float64)
-    xl, xr = _edge_x(near.left, yr), _edge_x(near.right, yr)
-    pw = xr - xl
-    inner = ((cols[None, :] > xl[:, None] + 0.1 * pw[:, None])
-             & (cols[None, :] < xr[:, None] - 0.1 * pw[:, None]))
-    side = (((cols[None, :] < xl[:, None] - 0.1 * pw[:, None])
-             & (cols[None, :] > xl[:, None] - 0.6 * pw[:, None]))
-            | ((cols[None, :] > xr[:, None] + 0.1 * pw[:, None])
-               & (cols[None, :] < xr[:, None] + 0.6 * pw[:, None])))
-    band = img[yr.astype(np.int64)]
-    if inner.sum() < 4 or side.sum() < 4:
-        return None
-    c_path = band[inner].mean(axis=0)
-    c_ground = band[side].mean(axis=0)
-    if float(np.linalg.norm(c_path - c_ground)) < cfg.crest_min_contrast:
-        return None
     # Probed rows above y_a: the predicted path and the lateral window around it.
     yp = np.arange(r0, r1 + 1, dtype=np.float64)
     xl, xr = _edge_x(near.left, yp), _edge_x(near.right, yp)
