@@ -19,15 +19,14 @@ for _var in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS'):
 import argparse  # noqa: E402
 import importlib  # noqa: E402
 import importlib.util  # noqa: E402
-import json  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from collections.abc import Callable, Sequence  # noqa: E402
-from pathlib import Path  # noqa: E402
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
+from bendpath_ros.cli._json import write_json  # noqa: E402
 from bendpath_ros.core.angle_projections import (  # noqa: E402
     AngleProjectionConfig,
     find_angle_projections,
@@ -322,10 +321,6 @@ def run(args) -> int:
                 f'{r["corner_pairs_uncapped"]} |')
         out_text.append('\n'.join(rows))
     print('\n\n'.join(out_text))
-    if args.json:
-        try:
-            Path(args.json).write_text(json.dumps(report, indent=1) + '\n')
-        except OSError as exc:
-            print(f'bendpath bench: cannot write {args.json}: {exc}', file=sys.stderr)
-            return 1
+    if args.json and not write_json(args.json, report, 'bench'):
+        return 1
     return 0

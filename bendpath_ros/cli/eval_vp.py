@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from pathlib import Path
 
 import cv2
 
+from bendpath_ros.cli._json import write_json
 from bendpath_ros.core.lines import LineConfig, detect_segments
 from bendpath_ros.core.vanishing import VanishingConfig, estimate_vanishing_points
 from bendpath_ros.evaluation.vp_accuracy import evaluate_method, load_yud
@@ -61,7 +60,7 @@ def run(args) -> int:
     print(f'| VP3 alone | {s.vp3_aa3:.3f} | {s.vp3_aa5:.3f} | {s.vp3_aa10:.3f} | '
           f'{s.vp3_median:.2f} |')
     print(f'\n{s.ms_per_image:.1f} ms per image (median wall), {s.cpu_ms_per_image:.1f} ms CPU')
-    if args.json:
-        Path(args.json).write_text(json.dumps({'scores': s.as_dict(), 'errors_deg': per_image},
-                                              indent=1) + '\n')
+    if args.json and not write_json(args.json, {'scores': s.as_dict(),
+                                                'errors_deg': per_image}, 'eval-vp'):
+        return 1
     return 0

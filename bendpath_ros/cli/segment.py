@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from bendpath_ros.cli._json import write_json
 from bendpath_ros.cli.vp import list_images, read_image
 
 DESCRIPTION = """\
@@ -99,10 +99,6 @@ def run(args) -> int:
             print(f'bendpath segment: {path}: cannot write to {out}', file=sys.stderr)
             status = 1
         result[path.stem] = result_json(r)
-    if args.json:
-        try:
-            Path(args.json).write_text(json.dumps(result, indent=1) + '\n')
-        except OSError as exc:
-            print(f'bendpath segment: cannot write {args.json}: {exc}', file=sys.stderr)
-            return 1
+    if args.json and not write_json(args.json, result, 'segment'):
+        return 1
     return status

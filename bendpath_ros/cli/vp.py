@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from bendpath_ros.cli._json import write_json
 from bendpath_ros.core.lines import LineConfig, detect_segments
 from bendpath_ros.core.vanishing import VanishingConfig, estimate_vanishing_points
 
@@ -93,9 +93,6 @@ def run(args) -> int:
                   file=sys.stderr)
         result[path.stem] = {'vps': [_point(v) for v in vp.vps], 'mvp': _point(vp.mvp),
                              'vp2': _point(vp.vp2), 'vp3': _point(vp.vp3)}
-    try:
-        Path(args.json).write_text(json.dumps(result, indent=1) + '\n')
-    except OSError as exc:
-        print(f'bendpath vp: cannot write {args.json}: {exc}', file=sys.stderr)
+    if not write_json(args.json, result, 'vp'):
         return 1
     return status

@@ -1,0 +1,29 @@
+"""JSON output of the subcommands: the file is written, or the failure is named."""
+
+import json
+
+import cv2
+import numpy as np
+
+from bendpath_ros.cli._json import write_json
+from bendpath_ros.cli.main import main
+
+
+def test_write_json_round_trip_and_failure(tmp_path, capsys):
+    assert write_json(tmp_path / 'a.json', {'x': [1, 2]}, 'vp')
+    assert json.loads((tmp_path / 'a.json').read_text()) == {'x': [1, 2]}
+    assert not write_json(tmp_path / 'missing' / 'a.json', {}, 'vp')
+    assert 'bendpath vp: cannot write' in capsys.readouterr().err
+
+
+def test_vp_and_segment_report_an_unwritable_json_file(tmp_path, capsys):
+    image = np.full((48, 64, 3), 128, np.uint8)
+    cv2.line(image, (5, 40), (60, 5), (255, 255, 255), 2)
+    cv2.imwrite(str(tmp_path / 'img.png'), image)
+    bad = str(tmp_path / 'missing' / 'out.json')
+    assert main(['vp', str(tmp_path / 'img.png'), '--json', bad]) == 1
+    assert main(['segment', str(tmp_path / 'img.png'), '--out', str(tmp_path / 'masks'),
+                 '--json', bad]) == 1
+    err = capsys.readouterr().err
+    assert 'bendpath vp: cannot write' in err and 'bendpath segment: cannot write' in err
+    assert (tmp_path / 'masks' / 'img.png').is_file()  # the masks are still written
