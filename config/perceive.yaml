@@ -260,6 +260,47 @@
     #     rise_min_px: 2.0
     #     # least support (pixels of segment length) in the winning window for a non-horizontal slope [0.0, 100000.0]
     #     min_support_px: 60.0
+    #   outline:
+    #     # estimate the slope from the path outline (width profile)
+    #     enabled: true
+    #     # weight of Lab lightness against the two chroma axes in the path colour model [0.0, 4.0]
+    #     lightness_weight: 0.5
+    #     # Mahalanobis distance squared to the path colour beyond which a pixel is not path [1.0, 1000.0]
+    #     gate_d2: 25.0
+    #     # box width (pixels) on each side of an edge for the path/ground step [1, 32]
+    #     step_px: 5
+    #     # smallest step (mean log-likelihood ratio inside minus outside) that is an edge [0.0, 16.0]
+    #     min_step: 1.0
+    #     # edge search half-window around the prediction, pixels [0.5, 50.0]
+    #     window_px: 1.5
+    #     # plus this fraction of the predicted width [0.0, 1.0]
+    #     window_frac: 0.02
+    #     # weight of the newest row in the edges' per-row drift [0.0, 1.0]
+    #     trend_gain: 0.3
+    #     # rows without an edge (or path inside) that end the track [0, 100]
+    #     max_miss_rows: 4
+    #     # rows narrower than this are not used in the fit [1.0, 1000.0]
+    #     min_width_px: 4.0
+    #     # rows whose path heading (bend) exceeds this are not used in the fit [0.0, 1.5]
+    #     max_heading_rad: 0.6
+    #     # lowest fraction of the rows from the first row to the near horizon taken as the near plane [0.05, 0.9]
+    #     near_frac: 0.4
+    #     # break rows tried by the hinge fit [2, 400]
+    #     break_grid: 40
+    #     # rows above the break a profile verdict needs [1, 1000]
+    #     min_far_rows: 6
+    #     # fraction of the straight-line residual the hinge must explain for a profile verdict [0.0, 1.0]
+    #     min_gain: 0.6
+    #     # a crest needs the path at least this wide where it ends, pixels, and half the near plane's width there [1.0, 10000.0]
+    #     crest_min_width_px: 12.0
+    #     # a crest ends at least this fraction of the image height below the near horizon [0.0, 1.0]
+    #     crest_min_drop_frac: 0.104
+    #     # a crest's end deviates from the near centre line by at most this fraction of the width [0.0, 5.0]
+    #     crest_straight_tol: 0.3
+    #     # largest fraction of path-like rows just above a crest [0.0, 1.0]
+    #     crest_above_max: 0.15
+    #     # images taller than this are tracked at a reduced scale [32, 8192]
+    #     max_rows: 720
     #   bending:
     #     # bending surfaces reported (best supported first) [0, 1000]
     #     max_surfaces: 12

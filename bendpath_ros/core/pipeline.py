@@ -52,6 +52,7 @@ from bendpath_ros.core.bending.surfaces import SurfaceConfig, combine
 from bendpath_ros.core.forest import ForestConfig
 from bendpath_ros.core.fusion import FusionConfig, understand_auto, understand_forest_method
 from bendpath_ros.core.lines import LineConfig, detect_segments
+from bendpath_ros.core.path_outline import OutlineConfig, choose_slope, outline_slope
 from bendpath_ros.core.reconstruction import (
     ReconstructionInput,
     bending_quads,
@@ -141,6 +142,8 @@ class PipelineConfig:
         'description': 'Manhattan floor / side / overhead surfaces'})
     slope: SlopeConfig = field(default_factory=SlopeConfig, metadata={
         'description': 'sloping gradient and Table 3 motion (Eq. 31-33)'})
+    outline: OutlineConfig = field(default_factory=OutlineConfig, metadata={
+        'description': 'slope from the path outline (width profile; beyond the paper)'})
     bending: BendingConfig = field(default_factory=BendingConfig, metadata={
         'description': 'bending method choices'})
     forest: ForestConfig = field(default_factory=ForestConfig, metadata={
@@ -519,6 +522,13 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
             # An up-slope must show its path above the near horizon (Eq. 30).
             dom = without_unseen_rise(dom, path_above_horizon(
                 image, planes[0], planes[0].y_range[0], cfg.slope), cfg.slope)
+    outline = None
+    if planes and cfg.outline.enabled:
+        # The path's outline (width profile per row) decides when it is clear
+        # (core.path_outline).
+        outline = outline_slope(image, planes[0], van.vp2, cfg.outline, cfg.slope)
+        dom = choose_slope(dom, outline, None if board_width is None else board_width.kind,
+                           van.confidence, cfg.outline, cfg.slope)
     timer.lap('slope')
 
     surfaces = tuple(sorted(manh, key=lambda s: s.kind != 'overhead') + bending)
@@ -539,6 +549,7 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
         'slope_candidates': cands,
         'slope_support': dom.support,
         'board_width_slope': board_width,
+        'outline_slope': outline,
         'mvp_refined': mvp_ref,
         'mvp_refined_support': mvp_support,
         'board_planes': planes,

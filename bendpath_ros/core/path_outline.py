@@ -1,0 +1,650 @@
+"""Sloping gradient from the outline of the path: the width of a constant-width path per row.
+
+Beyond the paper (Sec. 3.6 finds ``G`` from the vanishing point ``Psi`` of a bending
+surface's two receding edges, Eq. 32-33).  Those edges are the weak part on real paths:
+far kerbs are seldom whole segments, plank ends are ragged, bends curve them.  The path's
+*outline* is dense evidence of the same geometry: a path of constant width on one plane
+has an image width that is linear in the image row and vanishes at that plane's
+vanishing row (the row of its ``Psi``).  A sloped section ahead is a second plane, so the
+width profile has a kink where it starts and the far part's line vanishes at a different
+row, higher for an up-slope, lower for a down-slope.  A down-slope steeper than the line of
+sight is hidden behind its crest: the path ends while it is still wide.
+
+Steps (:func:`outline_slope`):
+
+1. :func:`path_score` -- per-pixel log-likelihood ratio "path" versus "ground" of two
+   Gaussians in Lab (lightness weighted by :attr:`OutlineConfig.lightness_weight`),
+   learned from the near board plane of :func:`~bendpath_ros.core.slope.board_edge_planes`
+   (inside its edges) and the ground beside it; pixels far from the path colour
+   (Mahalanobis squared above :attr:`OutlineConfig.gate_d2`) are not path.
+2. :func:`track_outline` -- from the nearest board row upwards, each row's left and right
+   edge is the strongest path/ground step (a box of :attr:`OutlineConfig.step_px` pixels
+   inside path-like, outside ground-like) within a small window around the edge predicted
+   from the rows below; an edge without a step keeps its prediction (a post or rope in
+   front), the track ends when both are missing or the inside stops looking like path for
+   :attr:`OutlineConfig.max_miss_rows` rows.  A loop over rows (at most the image height,
+   a few array operations each); the step responses are computed for the whole image at
+   once.
+3. :func:`fit_width_profile` -- heading-corrected widths ``w(y) cos(theta(y))`` (a bend
+   widens a row's cut of the path by ``1 / cos theta``; ``theta`` from the centre line
+   back-projected onto the near plane) are fitted by ``w = A + B y + C (y_b - y)+`` with the
+   break row ``y_b`` searched on a grid (robust: residuals beyond 2.5 MAD are dropped and
+   the fit repeated).  The near line vanishes at ``y_1 = -A / B`` (the near plane's
+   horizon row), the far line at ``y_2``; ``G`` is Eq. 33 with ``D = f`` between the two
+   vanishing rows at the near plane's vanishing column.
+4. :func:`crest_end` -- the track ends (lost, not thinned out) while the path is still
+   at least :attr:`OutlineConfig.crest_min_width_px` wide and half as wide as the near
+   plane would be there (a visible down-slope thins out to its own horizon), at least
+   :attr:`OutlineConfig.crest_min_drop_frac` of the image height below ``y_1``, with its
+   centre where the near centre line predicts (a bend turning out of sight is no crest)
+   and the rows just above not path-like: a down-slope hidden behind its crest.  ``G`` is
+   then at most minus the depression of the sight line to the crest (and at least 1.5 dead
+   bands steep, so the advice is to brake); the true slope is steeper.
+
+Focal length: the prior ``SlopeConfig.focal_frac * max(H, W)``.  Measured on 400
+generated frames (``random_spec(7000 + i)``, ``random_spec(9000 + i)``): the focal length of
+the vanishing point stage is biased on these scenes (estimated / true median 1.24 / 1.33,
+90th percentile 2.3 / 2.2), the prior within 0.81-1.23 of the truth for 80 % of them.
+
+How the pipeline uses it (``pipeline.understand_bending``, :func:`choose_slope`): a crest
+verdict or a profile with at least :attr:`OutlineConfig.min_far_rows` far rows whose hinge
+explains :attr:`OutlineConfig.min_gain` of the straight-line residual decides; otherwise
+the board-width stage decides when it has a verdict, else the frame is horizontal; without
+an outline (no near board plane, no colour contrast, a short track) the previous dominant
+slope stands.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from bendpath_ros.core.slope import (
+    DominantSlope,
+    EdgePlane,
+    SlopeConfig,
+    _rays,
+    motion_for_slope,
+    robot_plane_normal,
+)
+
+__all__ = ['OutlineConfig', 'PathTrack', 'WidthProfile', 'OutlineSlope', 'path_score',
+           'track_outline', 'fit_width_profile', 'crest_end', 'outline_slope', 'choose_slope']
+
+_SCORE_CLIP = 8.0
+
+
+def _f(default, description, lo=None, hi=None):
+    meta = {'description': description}
+    if lo is not None:
+        meta['range'] = (lo, hi)
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class OutlineConfig:
+    """Parameters of the path-outline slope estimator (module docstring)."""
+
+    enabled: bool = _f(True, 'estimate the slope from the path outline (width profile)')
+    lightness_weight: float = _f(0.5, 'weight of Lab lightness against the two chroma axes '
+                                 'in the path colour model', 0.0, 4.0)
+    gate_d2: float = _f(25.0, 'Mahalanobis distance squared to the path colour beyond '
+                        'which a pixel is not path', 1.0, 1000.0)
+    step_px: int = _f(5, 'box width (pixels) on each side of an edge for the path/ground '
+                      'step', 1, 32)
+    min_step: float = _f(1.0, 'smallest step (mean log-likelihood ratio inside minus '
+                         'outside) that is an edge', 0.0, 16.0)
+    window_px: float = _f(1.5, 'edge search half-window around the prediction, pixels',
+                          0.5, 50.0)
+    window_frac: float = _f(0.02, 'plus this fraction of the predicted width', 0.0, 1.0)
+    trend_gain: float = _f(0.3, "weight of the newest row in the edges' per-row drift",
+                           0.0, 1.0)
+    max_miss_rows: int = _f(4, 'rows without an edge (or path inside) that end the track',
+                            0, 100)
+    min_width_px: float = _f(4.0, 'rows narrower than this are not used in the fit',
+                             1.0, 1000.0)
+    max_heading_rad: float = _f(0.6, 'rows whose path heading (bend) exceeds this are not '
+                                'used in the fit', 0.0, 1.5)
+    near_frac: float = _f(0.4, 'lowest fraction of the rows from the first row to the near '
+                          'horizon taken as the near plane', 0.05, 0.9)
+    break_grid: int = _f(40, 'break rows tried by the hinge fit', 2, 400)
+    min_far_rows: int = _f(6, 'rows above the break a profile verdict needs', 1, 1000)
+    min_gain: float = _f(0.6, 'fraction of the straight-line residual the hinge must '
+                         'explain for a profile verdict', 0.0, 1.0)
+    crest_min_width_px: float = _f(12.0, 'a crest needs the path at least this wide where '
+                                   "it ends, pixels, and half the near plane's width there",
+                                   1.0, 10000.0)
+    crest_min_drop_frac: float = _f(0.104, 'a crest ends at least this fraction of the '
+                                    'image height below the near horizon', 0.0, 1.0)
+    crest_straight_tol: float = _f(0.3, "a crest's end deviates from the near centre "
+                                   'line by at most this fraction of the width', 0.0, 5.0)
+    crest_above_max: float = _f(0.15, 'largest fraction of path-like rows just above a '
+                                'crest', 0.0, 1.0)
+    max_rows: int = _f(720, 'images taller than this are tracked at a reduced scale',
+                       32, 8192)
+
+
+@dataclass(frozen=True)
+class PathTrack:
+    """The path's left and right edge per image row, nearest row first.
+
+    Attributes
+    ----------
+    rows : (R,) int, image rows (decreasing).
+    left, right : (R,) float, edge columns (sub-pixel).
+    held : (R,) bool, an edge kept its prediction (no step found on that side).
+    end : str, why the track stopped: ``'top'`` (image top), ``'thin'``, ``'lost'``.
+    """
+
+    rows: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+    held: np.ndarray
+    end: str
+
+
+@dataclass(frozen=True)
+class WidthProfile:
+    """The hinge fit of the width profile (module docstring, step 3).
+
+    Attributes
+    ----------
+    near_row, far_row : float, vanishing rows of the near and the far width lines.
+    near_slope : float, the near line's width per row (pixels / row).
+    break_row : float, row where the far plane starts.
+    hinge : float, ``C`` (pixels of width per row; > 0 widens ahead = up-slope).
+    gain : float, ``1 - rss_hinge / rss_line`` on the kept rows.
+    far_rows : int, kept rows above the break.
+    slope_rad : float, ``G`` of the far plane (0 when it has too few rows).
+    used : (R,) bool, the track rows that entered the fit.
+    heading : (R,) float, heading of the path centre per track row, rad.
+    """
+
+    near_row: float
+    near_slope: float
+    far_row: float
+    break_row: float
+    hinge: float
+    gain: float
+    far_rows: int
+    slope_rad: float
+    used: np.ndarray
+    heading: np.ndarray
+
+
+@dataclass(frozen=True)
+class OutlineSlope:
+    """Verdict of the outline estimator: ``kind`` is ``'profile'``, ``'crest'`` or ``'none'``."""
+
+    slope_rad: float | None
+    kind: str
+    support: float
+    track: PathTrack | None = None
+    profile: WidthProfile | None = None
+    reason: str = ''
+
+
+def _edge_x(line: np.ndarray, y: np.ndarray | float) -> np.ndarray:
+    return -(line[1] * np.asarray(y, dtype=np.float64) + line[2]) / line[0]
+
+
+def _gaussian(x: np.ndarray, cap: int = 4000) -> tuple[np.ndarray, np.ndarray, float]:
+    x = x[::max(1, x.shape[0] // cap)]
+    mu = x.mean(axis=0)
+    cov = np.cov(x.T) + np.eye(x.shape[1]) * 4.0
+    return mu, np.linalg.inv(cov), float(np.log(np.linalg.det(cov)))
+
+
+def _mahalanobis2(feat: np.ndarray, mu: np.ndarray, inv: np.ndarray) -> np.ndarray:
+    """Squared Mahalanobis distance of ``(H, W, 3)`` float32 features, via a whitening."""
+    a = np.linalg.cholesky(inv).T.astype(np.float32)           # a^T a = inv
+    m = np.hstack([a, (-a @ mu.astype(np.float32))[:, None]]).astype(np.float32)
+    z = cv2.transform(feat, m)
+    return cv2.transform(cv2.multiply(z, z), np.ones((1, 3), np.float32))
+
+
+def path_score(image: np.ndarray, near: EdgePlane, config: OutlineConfig | None = None
+               ) -> np.ndarray | None:
+    """Log-likelihood ratio path / ground per pixel, ``(H, W)`` float32, or None.
+
+    Path samples: inside the near plane's edges (inner 80 %) on the rows from its farthest
+    board end down to 30 % of the way to the image bottom below its nearest; ground: from
+    0.15 to 1 path width outside each edge on the same rows.  Positive = path-like, clipped
+    to +-8; beyond :attr:`OutlineConfig.gate_d2` from the path colour -8.  None when either
+    sample has fewer than 20 pixels.
+    """
+    cfg = config or OutlineConfig()
+    img = np.asarray(image)
+    if img.ndim == 2:
+        img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+    if img.dtype != np.uint8:
+        img = cv2.convertScaleAbs(img, alpha=255.0 / max(float(img.max()), 1.0))
+    h, w = img.shape[:2]
+    # Rows the track can reach: from a third of the height above the near horizon down.
+    top = 0
+    if abs(near.vp[2]) > 1e-12:
+        top = int(np.clip(near.vp[1] / near.vp[2] - h / 3.0, 0, h - 8))
+    y_first = max(top - 3, 0)
+    lab = cv2.cvtColor(cv2.GaussianBlur(img[y_first:], (5, 5), 0),
+                       cv2.COLOR_BGR2Lab).astype(np.float32)
+    lab[..., 0] *= cfg.lightness_weight
+    y0 = int(np.clip(near.y_range[0], 0, h - 1))
+    y1 = int(np.clip(near.y_range[1] + 0.3 * (h - near.y_range[1]), y0 + 2, h))
+    ys = np.arange(y0, y1, 2)
+    xl, xr = _edge_x(near.left, ys), _edge_x(near.right, ys)
+    pw = (xr - xl)[:, None]
+    cols = np.arange(w)[None, :]
+    inner = (cols > xl[:, None] + 0.1 * pw) & (cols < xr[:, None] - 0.1 * pw)
+    outer = (((cols < xl[:, None] - 0.15 * pw) & (cols > xl[:, None] - pw))
+             | ((cols > xr[:, None] + 0.15 * pw) & (cols < xr[:, None] + pw)))
+    band = lab[np.maximum(ys - y_first, 0)]
+    p_samples, g_samples = band[inner], band[outer]
+    if len(p_samples) < 20 or len(g_samples) < 20:
+        return None
+    mp, ip, lp = _gaussian(p_samples)
+    mg, ig, lg = _gaussian(g_samples)
+    d_path = _mahalanobis2(lab, mp, ip)
+    score = 0.5 * ((_mahalanobis2(lab, mg, ig) + lg) - (d_path + lp))
+    score = np.clip(score, -_SCORE_CLIP, _SCORE_CLIP)
+    score[d_path > cfg.gate_d2] = -_SCORE_CLIP
+    out = np.full((h, w), -_SCORE_CLIP, np.float32)
+    out[y_first:] = cv2.blur(score.astype(np.float32), (3, 3))
+    out[:top] = -_SCORE_CLIP
+    return out
+
+
+def _step_maps(score: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Left / right edge step responses ``(H, W)`` and the row-wise integral of ``score``.
+
+    ``left[y, x]``: mean of ``score[y, x:x+k]`` minus mean of ``score[y, x-k:x]`` where the
+    inside is path-like (> 0) and the outside ground-like (< 0), else 0; ``right`` mirrored
+    (inside ``x-k+1..x``).  Columns beyond the image count as ground.  The integral has
+    ``W + 1`` columns: ``sum(score[y, a:b]) = cs[y, b] - cs[y, a]``.
+    """
+    h, w = score.shape
+    pad = k + 1
+    padded = np.pad(score, ((0, 0), (pad, pad)), constant_values=-_SCORE_CLIP)
+    cs = np.zeros((h, w + 2 * pad + 1), np.float32)
+    np.cumsum(padded, axis=1, dtype=np.float32, out=cs[:, 1:])
+    inv_k = np.float32(1.0 / k)
+
+    def part(a: int) -> np.ndarray:        # cs[:, x + pad + a] for the columns x of the image
+        return cs[:, pad + a:pad + a + w]
+    mid, ahead, behind = part(0), part(k), part(-k)
+    after = (ahead - mid) * inv_k          # score[x : x+k]
+    before = (mid - behind) * inv_k        # score[x-k : x]
+    left = np.where((after > 0) & (before < 0), after - before, np.float32(0.0))
+    one, one_k, one_mk = part(1), part(1 + k), part(1 - k)
+    inside_r = (one - one_mk) * inv_k      # score[x-k+1 : x+1]
+    outside_r = (one_k - one) * inv_k      # score[x+1 : x+1+k]
+    right = np.where((inside_r > 0) & (outside_r < 0), inside_r - outside_r, np.float32(0.0))
+    return left, right, cs[:, pad:pad + w + 1]
+
+
+def _subpixel(resp: np.ndarray, i: int) -> float:
+    if 0 < i < resp.size - 1:
+        d = resp[i - 1] - 2.0 * resp[i] + resp[i + 1]
+        if d < 0:
+            return i + 0.5 * float(resp[i - 1] - resp[i + 1]) / float(d)
+    return float(i)
+
+
+def _start_interval(score: np.ndarray, near: EdgePlane, y: int) -> tuple[float, float] | None:
+    """Return the run of path-like pixels of row ``y`` around the near plane's centre."""
+    xc = 0.5 * float(_edge_x(near.left, y) + _edge_x(near.right, y))
+    row = (score[y] > 0).astype(np.uint8)[None]
+    row = cv2.morphologyEx(row, cv2.MORPH_CLOSE, np.ones((1, 5), np.uint8))[0]
+    d = np.diff(np.concatenate([[0], row, [0]]).astype(np.int8))
+    st, en = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    hit = np.flatnonzero((st <= xc) & (en > xc))
+    if hit.size == 0:
+        return None
+    return float(st[hit[0]]) - 0.5, float(en[hit[0]]) - 0.5
+
+
+def track_outline(score: np.ndarray, near: EdgePlane, config: OutlineConfig | None = None
+                  ) -> PathTrack:
+    """Follow the path's two edges from the nearest board row upwards (module step 2).
+
+    Parameters
+    ----------
+    score : (H, W) float32 from :func:`path_score`.
+    near : EdgePlane, the near board plane (its lines seed the first row and the drift).
+    config : OutlineConfig, optional
+
+    Returns
+    -------
+    PathTrack
+        Empty (``end='noinit'``) when the first row has no path run at the plane's centre.
+    """
+    cfg = config or OutlineConfig()
+    h, w = score.shape
+    y0 = int(np.clip(near.y_range[1], 1, h - 2))
+    empty = PathTrack(np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0, bool),
+                      'noinit')
+    start = _start_interval(score, near, y0)
+    if start is None:
+        return empty
+    k = int(cfg.step_px)
+    visited = np.flatnonzero((score[:y0 + 1] > -_SCORE_CLIP).any(axis=1))
+    top = int(visited[0]) if visited.size else 0
+    left_map, right_map, cs = _step_maps(score[top:y0 + 1], k)
+    lft, rgt = start
+    dl = float(_edge_x(near.left, y0 - 1) - _edge_x(near.left, y0))
+    dr = float(_edge_x(near.right, y0 - 1) - _edge_x(near.right, y0))
+    rows, ls, rs, held = [], [], [], []
+    # above ``top`` no pixel is path-like: a track reaching it has lost the path
+    miss, end = 0, ('top' if top == 0 else 'lost')
+    for y in range(y0, top - 1, -1):
+        j = y - top                       # row in the step maps
+        lp, rp = (lft, rgt) if y == y0 else (lft + dl, rgt + dr)
+        width = rp - lp
+        if width < 2.0:
+            end = 'thin'
+            break
+        win = cfg.window_px + cfg.window_frac * width
+        a_l, b_l = max(math.floor(lp - win), 0), min(math.ceil(lp + win), w - 1) + 1
+        a_r, b_r = max(math.floor(rp - win), 0), min(math.ceil(rp + win), w - 1) + 1
+        seg_l = left_map[j, a_l:b_l] if b_l > a_l else np.zeros(0, np.float32)
+        seg_r = right_map[j, a_r:b_r] if b_r > a_r else np.zeros(0, np.float32)
+        il = int(seg_l.argmax()) if seg_l.size else -1
+        ir = int(seg_r.argmax()) if seg_r.size else -1
+        ok_l = il >= 0 and float(seg_l[il]) >= cfg.min_step
+        ok_r = ir >= 0 and float(seg_r[ir]) >= cfg.min_step
+        ia = min(max(int(lp + 0.2 * width), 0), w - 1)
+        ib = min(max(int(rp - 0.2 * width), ia + 1), w)
+        inside = float(cs[j, ib] - cs[j, ia]) / (ib - ia)
+        if (not ok_l and not ok_r) or inside < 0:
+            miss += 1
+            if miss > cfg.max_miss_rows:
+                end = 'lost'
+                break
+            lft, rgt = lp, rp
+            continue
+        miss = 0
+        # a step peaks on the first / last path pixel: the edge is half a pixel outside
+        nl = a_l + _subpixel(seg_l, il) - 0.5 if ok_l else lp
+        nr = a_r + _subpixel(seg_r, ir) + 0.5 if ok_r else rp
+        if nr - nl < 1.0:
+            end = 'thin'
+            break
+        rows.append(y)
+        ls.append(nl)
+        rs.append(nr)
+        held.append(not (ok_l and ok_r))
+        if y != y0:
+            dl += cfg.trend_gain * ((nl - lft) - dl)
+            dr += cfg.trend_gain * ((nr - rgt) - dr)
+        lft, rgt = nl, nr
+    return PathTrack(np.asarray(rows, np.int64), np.asarray(ls, float), np.asarray(rs, float),
+                     np.asarray(held, bool), end)
+
+
+def _headings(track: PathTrack, vp: np.ndarray, vp2: np.ndarray, f: float,
+              c: np.ndarray) -> np.ndarray:
+    """Heading ``(R,)`` of the path centre on the near plane relative to the MVP direction.
+
+    The centre of each row is back-projected onto the plane through the camera's foot with
+    normal :func:`robot_plane_normal` (camera height 1); the heading is the direction of
+    the centre line over +-5 rows.  Rows above the plane's horizon get the last finite one.
+    """
+    n = robot_plane_normal(vp, vp2, f, c)
+    fwd = _rays(vp, f, c)[0]
+    fwd = fwd if fwd[2] > 0 else -fwd
+    ez = fwd - np.dot(fwd, n) * n
+    ez /= max(float(np.linalg.norm(ez)), 1e-12)
+    ex = np.cross(n, ez)
+    ex = ex if ex[0] >= 0 else -ex
+    x = 0.5 * (track.left + track.right)
+    ray = np.stack([(x - c[0]) / f, (track.rows - c[1]) / f, np.ones_like(x)], axis=1)
+    dn = ray @ n
+    t = np.where(dn < -1e-9, -1.0 / np.minimum(dn, -1e-9), np.nan)
+    gx, gz = (ray @ ex) * t, (ray @ ez) * t
+    theta = np.zeros(x.size)
+    fin = np.flatnonzero(np.isfinite(gx))
+    k = 5
+    if fin.size > 2 * k + 1:
+        px, pz = gx[fin], gz[fin]
+        th = np.zeros(fin.size)
+        th[k:-k] = np.arctan2(px[2 * k:] - px[:-2 * k], np.maximum(pz[2 * k:] - pz[:-2 * k],
+                                                                    1e-9))
+        th[:k], th[-k:] = th[k], th[-k - 1]
+        theta[fin] = th
+        theta[~np.isfinite(gx)] = th[-1]
+    return theta
+
+
+def _hinge_fit(y: np.ndarray, wv: np.ndarray, grid: np.ndarray, iters: int = 3):
+    """Best ``w = A + B y + C (y_b - y)+`` over the break rows ``grid`` (batched LSQ, robust)."""
+    keep = np.ones(y.size, bool)
+    basis = np.stack([np.ones((grid.size, y.size)), np.broadcast_to(y, (grid.size, y.size)),
+                      np.clip(grid[:, None] - y[None, :], 0.0, None)], axis=2)  # (G, N, 3)
+    best = None
+    for _ in range(iters):
+        xk = basis[:, keep]
+        xtx = np.einsum('gni,gnj->gij', xk, xk) + np.eye(3) * 1e-9
+        coef = np.linalg.solve(xtx, np.einsum('gni,n->gi', xk, wv[keep])[..., None])[..., 0]
+        res = np.einsum('gni,gi->gn', basis, coef) - wv[None, :]
+        rss = (res[:, keep] ** 2).sum(axis=1)
+        g = int(np.argmin(rss))
+        best = (coef[g], float(grid[g]), float(rss[g]), keep.copy())
+        r = res[g]
+        mad = 1.4826 * float(np.median(np.abs(r[keep]))) + 0.5
+        new_keep = np.abs(r) < 2.5 * mad
+        if new_keep.sum() < 8 or np.array_equal(new_keep, keep):
+            break
+        keep = new_keep
+    return best
+
+
+def _g_between_rows(near_row: float, far_row: float, x_v: float, f: float, c: np.ndarray
+                    ) -> float:
+    """Eq. 33 with ``D = f``: the angle between the vanishing rows ``near_row`` and ``far_row``."""
+    den = math.hypot(f, x_v - c[0])
+    return math.atan((c[1] - far_row) / den) - math.atan((c[1] - near_row) / den)
+
+
+def fit_width_profile(track: PathTrack, vp: np.ndarray, vp2: np.ndarray, f: float,
+                      c: np.ndarray, config: OutlineConfig | None = None
+                      ) -> WidthProfile | None:
+    """Hinge fit of the heading-corrected width profile (module step 3); None if too few rows.
+
+    Parameters
+    ----------
+    track : PathTrack
+    vp : (3,) near plane's vanishing point (normalised, ``w = 1``).
+    vp2 : (3,) VP2 (horizon direction, for the headings).
+    f : float, focal length, pixels; c : (2,) principal point.
+    """
+    cfg = config or OutlineConfig()
+    if track.rows.size < 20:
+        return None
+    theta = _headings(track, vp, vp2, f, c)
+    width = track.right - track.left
+    wv = width * np.cos(theta)
+    use = (~track.held) & (width >= cfg.min_width_px) & (np.abs(theta) < cfg.max_heading_rad)
+    if use.sum() < 20:
+        return None
+    y = track.rows[use].astype(np.float64)
+    w_use = wv[use]
+    y_first, y_h = float(track.rows[0]), float(vp[1])
+    near_top = y_first - cfg.near_frac * (y_first - y_h)
+    if (y >= near_top).sum() < 8 or near_top <= y.min() + 6:
+        return None
+    grid = np.linspace(y.min() + 6.0, near_top, cfg.break_grid)
+    (a, b, hinge), y_b, rss, keep = _hinge_fit(y, w_use, grid)
+    line = np.stack([np.ones(keep.sum()), y[keep]], axis=1)
+    coef0 = np.linalg.lstsq(line, w_use[keep], rcond=None)[0]
+    rss0 = float(((line @ coef0 - w_use[keep]) ** 2).sum())
+    far_rows = int((keep & (y < y_b)).sum())
+    near_row = -a / b if abs(b) > 1e-12 else float('nan')
+    b2, a2 = b - hinge, a + hinge * y_b
+    far_row = -a2 / b2 if abs(b2) > 1e-12 else -math.inf
+    if np.isfinite(near_row) and np.isfinite(far_row):
+        g = _g_between_rows(near_row, far_row, float(vp[0]), f, c)
+    else:
+        g = math.pi / 4 if hinge > 0 else -math.pi / 4
+    if far_rows < cfg.min_far_rows:
+        g = 0.0
+    used = np.zeros(track.rows.size, bool)
+    used[np.flatnonzero(use)[keep]] = True
+    return WidthProfile(near_row=float(near_row), near_slope=float(b), far_row=float(far_row),
+                        break_row=y_b, hinge=float(hinge), gain=float(1.0 - rss / max(rss0, 1e-9)),
+                        far_rows=far_rows, slope_rad=float(g), used=used, heading=theta)
+
+
+def _straight_end(track: PathTrack, near_top: float, tol: float) -> bool:
+    """Tell whether the track's last rows are centred where the near centre line predicts."""
+    sel = (~track.held) & (track.rows >= near_top)
+    if sel.sum() < 5:
+        return False
+    centre = 0.5 * (track.left + track.right)
+    a, b = np.polyfit(track.rows[sel].astype(float), centre[sel], 1)
+    last = slice(-14, -4) if track.rows.size > 20 else slice(-6, None)
+    dev = np.abs(centre[last] - (a * track.rows[last] + b))
+    return bool(np.max(dev) < tol * max(float(np.max((track.right - track.left)[last])), 1.0))
+
+
+def _continuation_path_like(track: PathTrack, score: np.ndarray, near_top: float,
+                            near_row: float) -> float:
+    """Fraction of the rows just above the track's end whose predicted middle is path-like.
+
+    The near edges (lines fitted to the near rows) predict where a flat path would
+    continue; the middle 60 % of that interval on the 2-10 rows above the last row.
+    """
+    sel = (~track.held) & (track.rows >= near_top)
+    if sel.sum() < 5:
+        return 1.0
+    ys = track.rows[sel].astype(float)
+    al, bl = np.polyfit(ys, track.left[sel], 1)
+    ar, br = np.polyfit(ys, track.right[sel], 1)
+    y_end = int(track.rows[-1])
+    rows = np.arange(max(y_end - 10, int(near_row) + 2, 0), max(y_end - 2, 0))
+    if rows.size == 0:
+        return 1.0
+    lq, rq = al * rows + bl, ar * rows + br
+    a = np.clip(lq + 0.2 * (rq - lq), 0, score.shape[1] - 1).astype(int)
+    b = np.clip(rq - 0.2 * (rq - lq), 0, score.shape[1] - 1).astype(int) + 1
+    good = b > a + 1
+    if not good.any():
+        return 1.0
+    cs = np.cumsum(np.pad(score[rows[good]], ((0, 0), (1, 0))), axis=1)
+    r = np.arange(good.sum())
+    means = (cs[r, b[good]] - cs[r, a[good]]) / (b[good] - a[good])
+    return float(np.mean(means > 0))
+
+
+def crest_end(track: PathTrack, profile: WidthProfile, score: np.ndarray, vp: np.ndarray,
+              f: float, c: np.ndarray, config: OutlineConfig | None = None,
+              dead_band_rad: float = float(np.deg2rad(2.0))) -> float | None:
+    """``G`` bound of a crest at the track's end (module step 4), or None if no crest."""
+    cfg = config or OutlineConfig()
+    h, w = score.shape
+    if track.end != 'lost' or track.rows.size < 20 or not np.isfinite(profile.near_row):
+        return None
+    end_width = float(np.max((track.right - track.left)[-6:]))
+    y_end = float(track.rows[-1])
+    near_top = float(track.rows[0]) - cfg.near_frac * (float(track.rows[0]) - float(vp[1]))
+    near_width = profile.near_slope * (y_end - profile.near_row)
+    if (end_width < max(cfg.crest_min_width_px, 0.5 * near_width)
+            or y_end - profile.near_row < cfg.crest_min_drop_frac * h
+            or track.left[-1] <= 2 or track.right[-1] >= w - 3
+            or not _straight_end(track, near_top, cfg.crest_straight_tol)
+            or _continuation_path_like(track, score, near_top, profile.near_row)
+            > cfg.crest_above_max):
+        return None
+    depression = _g_between_rows(profile.near_row, y_end, float(vp[0]), f, c)
+    return min(profile.slope_rad, depression, -1.5 * dead_band_rad)
+
+
+def outline_slope(image: np.ndarray, near: EdgePlane, vp2: np.ndarray,
+                  config: OutlineConfig | None = None, slope_config: SlopeConfig | None = None
+                  ) -> OutlineSlope:
+    """Estimate the path-outline slope of a frame (module steps 1-4).
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3) array.
+    near : EdgePlane, the near board plane (seeds the colours and the track).
+    vp2 : (3,) homogeneous VP2.
+    config : OutlineConfig; slope_config : SlopeConfig (focal prior, dead band).
+
+    Returns
+    -------
+    OutlineSlope
+        ``kind='none'`` with ``reason`` when there is no usable outline.
+    """
+    cfg = config or OutlineConfig()
+    scfg = slope_config or SlopeConfig()
+    h, w = int(image.shape[0]), int(image.shape[1])
+    if abs(near.vp[2]) < 1e-12:
+        return OutlineSlope(None, 'none', 0.0, reason='near vanishing point at infinity')
+    scale = min(1.0, cfg.max_rows / float(h))
+    vp = np.asarray(near.vp, float) / near.vp[2]
+    if scale < 1.0:
+        image = cv2.resize(image, (max(int(round(w * scale)), 8), max(int(round(h * scale)), 8)),
+                           interpolation=cv2.INTER_AREA)
+        near = _scaled_plane(near, scale)
+        vp = vp * np.array([scale, scale, 1.0])
+        h, w = int(image.shape[0]), int(image.shape[1])
+    f = scfg.focal_frac * max(h, w)
+    c = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+    score = path_score(image, near, cfg)
+    if score is None:
+        return OutlineSlope(None, 'none', 0.0, reason='no path / ground colour samples')
+    track = track_outline(score, near, cfg)
+    profile = fit_width_profile(track, vp, np.asarray(vp2, float), f, c, cfg)
+    if profile is None:
+        return OutlineSlope(None, 'none', 0.0, track, reason=f'track too short ({track.end})')
+    crest = crest_end(track, profile, score, vp, f, c, cfg, scfg.dead_band_rad)
+    support = float(profile.used.sum())
+    if crest is not None:
+        return OutlineSlope(float(crest), 'crest', support, track, profile)
+    return OutlineSlope(profile.slope_rad, 'profile', support, track, profile)
+
+
+def _scaled_plane(near: EdgePlane, s: float) -> EdgePlane:
+    """``near`` in an image scaled by ``s`` (lines ``(a, b, c)`` -> ``(a, b, c s)``)."""
+    def line(v):
+        return np.array([v[0], v[1], v[2] * s])
+    return EdgePlane(vp=np.asarray(near.vp, float) * np.array([s, s, 1.0]),
+                     left=line(near.left), right=line(near.right), n_left=near.n_left,
+                     n_right=near.n_right,
+                     y_range=(near.y_range[0] * s, near.y_range[1] * s))
+
+
+def choose_slope(dom: DominantSlope, outline: OutlineSlope | None, board_kind: str | None,
+                 vp_confidence: float, config: OutlineConfig | None = None,
+                 slope_config: SlopeConfig | None = None) -> DominantSlope:
+    """Combine the outline verdict with the earlier dominant slope (module docstring).
+
+    ``dom`` is the slope after the board-width stage, ``board_kind`` that stage's verdict
+    (``'far'``, ``'crest'``, ``'none'`` or None).  A crest, or a profile with enough far rows
+    and gain, decides; a weak profile leaves the decision to a board-width verdict, else
+    the frame is horizontal; no outline leaves ``dom``.
+    """
+    cfg = config or OutlineConfig()
+    scfg = slope_config or SlopeConfig()
+    if outline is None or outline.slope_rad is None or outline.profile is None:
+        return dom
+    conf = float(np.clip(vp_confidence, 0.0, 1.0))
+    strong = (outline.kind == 'crest'
+              or (outline.profile.far_rows >= cfg.min_far_rows
+                  and outline.profile.gain >= cfg.min_gain))
+    if not strong:
+        if board_kind in ('far', 'crest'):
+            return dom
+        g = 0.0
+        conf *= 0.5
+    else:
+        g = float(outline.slope_rad)
+        if abs(g) <= scfg.dead_band_rad:
+            g = 0.0
+        conf *= outline.support / (outline.support + 100.0)
+        if outline.kind == 'crest':
+            conf *= 0.5
+    return DominantSlope(g, motion_for_slope(g, scfg.dead_band_rad), conf, outline.support,
+                         dom.candidates)

@@ -1,0 +1,190 @@
+"""Slope from the path outline (core.path_outline): constructed geometry in, known answer out."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from bendpath_ros.core.path_outline import (
+    OutlineConfig,
+    OutlineSlope,
+    PathTrack,
+    WidthProfile,
+    _g_between_rows,
+    _hinge_fit,
+    choose_slope,
+    fit_width_profile,
+    outline_slope,
+    path_score,
+    track_outline,
+)
+from bendpath_ros.core.slope import DominantSlope, EdgePlane, SlopeCandidates, SlopeConfig
+
+W, H = 640, 480
+CX, CY = (W - 1) / 2.0, (H - 1) / 2.0
+F = SlopeConfig().focal_frac * W           # the focal prior the estimator uses
+VP2 = np.array([1.0, 0.0, 0.0])             # horizon parallel to the rows
+HALF_BOTTOM = 150.0                         # half width of the path at the image bottom
+Y_HORIZON = 190.0
+
+
+def _line_through(p, q):
+    line = np.cross([p[0], p[1], 1.0], [q[0], q[1], 1.0])
+    return line / line[0]
+
+
+def _edges(y, y_vp, y_ref, half_ref):
+    """Left/right x of a straight path whose edges meet at (CX, y_vp), half width at y_ref."""
+    half = half_ref * (y - y_vp) / (y_ref - y_vp)
+    return CX - half, CX + half
+
+
+def _draw(y_break=None, y_psi=None, crest_row=None, seed=0):
+    """Draw a path of two planes: near edges meet at Y_HORIZON, far ones (above y_break) at y_psi.
+
+    ``crest_row``: the path ends there (nothing beyond).  Returns the BGR image and the
+    near EdgePlane (what board_edge_planes would give).
+    """
+    rng = np.random.default_rng(seed)
+    img = np.empty((H, W, 3), np.uint8)
+    img[:] = (40, 120, 60)                                   # grass (BGR)
+    img[:int(Y_HORIZON) - 60] = (200, 170, 140)              # sky
+    rows = np.arange(H, dtype=float)
+    near_l, near_r = _edges(rows, Y_HORIZON, H - 1.0, HALF_BOTTOM)
+    left, right = near_l.copy(), near_r.copy()
+    if y_break is not None:
+        bl, br = _edges(y_break, Y_HORIZON, H - 1.0, HALF_BOTTOM)
+        far_l, far_r = _edges(rows, y_psi, y_break, (br - bl) / 2.0)
+        above = rows < y_break
+        left[above], right[above] = far_l[above], far_r[above]
+    top = y_psi if y_break is not None and y_psi is not None else Y_HORIZON
+    if crest_row is not None:
+        top = crest_row
+    cols = np.arange(W, dtype=float)[None, :]
+    on = (cols >= left[:, None]) & (cols <= right[:, None]) & (rows[:, None] > top + 1)
+    img[on] = (60, 100, 150)                                  # planks (brown)
+    noise = rng.normal(0.0, 4.0, img.shape)
+    img = np.clip(img + noise, 0, 255).astype(np.uint8)
+    near = EdgePlane(vp=np.array([CX, Y_HORIZON, 1.0]),
+                     left=_line_through((CX, Y_HORIZON), (near_l[H - 1], H - 1.0)),
+                     right=_line_through((CX, Y_HORIZON), (near_r[H - 1], H - 1.0)),
+                     n_left=8, n_right=8, y_range=(380.0, 470.0))
+    return img, near
+
+
+@pytest.mark.parametrize('y_psi', [130.0, 160.0, 215.0, 240.0])
+def test_two_planes_give_the_angle_between_their_vanishing_rows(y_psi):
+    img, near = _draw(y_break=300.0, y_psi=y_psi)
+    out = outline_slope(img, near, VP2)
+    assert out.kind == 'profile'
+    want = _g_between_rows(Y_HORIZON, y_psi, CX, F, np.array([CX, CY]))
+    assert out.slope_rad == pytest.approx(want, abs=math.radians(0.6))
+    assert np.sign(out.slope_rad) == np.sign(Y_HORIZON - y_psi)   # up when Psi is higher
+    assert out.profile.near_row == pytest.approx(Y_HORIZON, abs=3.0)
+    assert out.profile.break_row == pytest.approx(300.0, abs=12.0)
+
+
+def test_a_flat_path_is_horizontal():
+    img, near = _draw()
+    out = outline_slope(img, near, VP2)
+    assert out.kind == 'profile'
+    assert abs(out.slope_rad) < SlopeConfig().dead_band_rad
+    assert out.profile.near_row == pytest.approx(Y_HORIZON, abs=3.0)
+
+
+def test_a_path_ending_wide_below_its_horizon_is_a_crest():
+    img, near = _draw(crest_row=280.0)
+    out = outline_slope(img, near, VP2)
+    assert out.kind == 'crest'
+    depression = _g_between_rows(Y_HORIZON, 280.0, CX, F, np.array([CX, CY]))
+    assert out.slope_rad <= depression + 1e-9 < 0            # at least the sight line
+
+
+def test_a_path_ending_near_its_horizon_is_no_crest():
+    # drop = 30 px < crest_min_drop_frac * H (about 50 px): the path thins out, not a crest
+    img, near = _draw(crest_row=Y_HORIZON + 30.0)
+    out = outline_slope(img, near, VP2)
+    assert out.kind != 'crest'
+
+
+def test_the_track_follows_both_edges():
+    img, near = _draw(y_break=300.0, y_psi=160.0)
+    score = path_score(img, near)
+    assert score is not None and score[470, int(CX)] > 0 > score[470, 5]
+    track = track_outline(score, near)
+    assert track.rows[0] == 470 and np.all(np.diff(track.rows) < 0)
+    rows = track.rows.astype(float)
+    near_rows = rows > 310
+    want_l, want_r = _edges(rows[near_rows], Y_HORIZON, H - 1.0, HALF_BOTTOM)
+    assert np.median(np.abs(track.left[near_rows] - want_l)) < 1.5
+    assert np.median(np.abs(track.right[near_rows] - want_r)) < 1.5
+
+
+def test_hinge_fit_recovers_a_known_break():
+    y = np.arange(150.0, 470.0)
+    w = np.where(y >= 300.0, 1.2 * (y - 190.0), 1.2 * (300.0 - 190.0) + 2.0 * (y - 300.0))
+    (a, b, c), y_b, rss, keep = _hinge_fit(y, w, np.linspace(160.0, 400.0, 241))
+    assert y_b == pytest.approx(300.0, abs=1.0)
+    assert b == pytest.approx(1.2, abs=1e-3) and c == pytest.approx(1.2 - 2.0, abs=1e-3)
+    assert rss < 1e-6 and keep.all()
+
+
+def test_uniform_or_tiny_images_give_no_verdict_and_no_error():
+    _, near = _draw()
+    for img in (np.zeros((H, W, 3), np.uint8), np.full((H, W), 128, np.uint8),
+                np.random.default_rng(3).integers(0, 255, (H, W, 3)).astype(np.uint8)):
+        out = outline_slope(img, near, VP2)
+        assert isinstance(out, OutlineSlope)
+        assert out.kind in ('none', 'profile', 'crest')
+    small = cv2.resize(_draw()[0], (40, 30))
+    tiny_plane = EdgePlane(near.vp * [40 / W, 30 / H, 1], near.left, near.right, 4, 4,
+                           (25.0, 29.0))
+    assert outline_slope(small, tiny_plane, VP2).kind in ('none', 'profile', 'crest')
+
+
+def test_large_images_are_tracked_at_a_bounded_scale():
+    img, near = _draw(y_break=300.0, y_psi=160.0)
+    big = cv2.resize(img, (2 * W, 2 * H), interpolation=cv2.INTER_NEAREST)
+    s = 2.0
+    big_plane = EdgePlane(near.vp * [s, s, 1.0], near.left * [1, 1, s], near.right * [1, 1, s],
+                          8, 8, (near.y_range[0] * s, near.y_range[1] * s))
+    out = outline_slope(big, big_plane, VP2, OutlineConfig(max_rows=H))
+    assert out.track.rows.max() <= H
+    want = _g_between_rows(Y_HORIZON, 160.0, CX, F, np.array([CX, CY]))
+    assert out.slope_rad == pytest.approx(want, abs=math.radians(0.8))
+
+
+def _profile(far_rows=20, gain=0.9):
+    return WidthProfile(near_row=190.0, near_slope=1.0, far_row=150.0, break_row=300.0,
+                        hinge=0.5, gain=gain, far_rows=far_rows, slope_rad=0.08,
+                        used=np.ones(50, bool), heading=np.zeros(50))
+
+
+def _dom(g):
+    cands = SlopeCandidates(np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros(0, int))
+    return DominantSlope(g, None, 0.7, 10.0, cands)
+
+
+def test_choose_slope_rules():
+    track = PathTrack(np.arange(50), np.zeros(50), np.ones(50), np.zeros(50, bool), 'lost')
+    strong = OutlineSlope(0.08, 'profile', 50.0, track, _profile())
+    weak = OutlineSlope(0.08, 'profile', 50.0, track, _profile(far_rows=2))
+    crest = OutlineSlope(-0.1, 'crest', 50.0, track, _profile(gain=0.0))
+    assert choose_slope(_dom(-0.05), strong, 'far', 1.0).slope_rad == pytest.approx(0.08)
+    assert choose_slope(_dom(-0.05), strong, 'far', 1.0).motion == 'accelerate'
+    assert choose_slope(_dom(-0.05), weak, 'far', 1.0).slope_rad == -0.05   # board verdict
+    assert choose_slope(_dom(-0.05), weak, 'none', 1.0).slope_rad == 0.0    # horizontal
+    assert choose_slope(_dom(0.02), crest, None, 1.0).motion == 'brake'
+    assert choose_slope(_dom(0.04), None, None, 1.0).slope_rad == 0.04      # no outline
+    none = OutlineSlope(None, 'none', 0.0, reason='x')
+    assert choose_slope(_dom(0.04), none, None, 1.0).slope_rad == 0.04
+
+
+def test_fit_width_profile_needs_rows():
+    short = PathTrack(np.arange(400, 390, -1), np.zeros(10), np.full(10, 50.0),
+                      np.zeros(10, bool), 'lost')
+    assert fit_width_profile(short, np.array([CX, Y_HORIZON, 1.0]), VP2, F,
+                             np.array([CX, CY])) is None
