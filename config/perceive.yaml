@@ -288,7 +288,7 @@
     #     # break rows tried by the hinge fit [2, 400]
     #     break_grid: 40
     #     # rows above the break a profile verdict needs [1, 1000]
-    #     min_far_rows: 6
+    #     min_far_rows: 8
     #     # fraction of the straight-line residual the hinge must explain for a profile verdict [0.0, 1.0]
     #     min_gain: 0.6
     #     # a crest needs the path at least this wide where it ends, pixels, and half the near plane's width there [1.0, 10000.0]

@@ -111,7 +111,7 @@ class OutlineConfig:
     near_frac: float = _f(0.4, 'lowest fraction of the rows from the first row to the near '
                           'horizon taken as the near plane', 0.05, 0.9)
     break_grid: int = _f(40, 'break rows tried by the hinge fit', 2, 400)
-    min_far_rows: int = _f(6, 'rows above the break a profile verdict needs', 1, 1000)
+    min_far_rows: int = _f(8, 'rows above the break a profile verdict needs', 1, 1000)
     min_gain: float = _f(0.6, 'fraction of the straight-line residual the hinge must '
                          'explain for a profile verdict', 0.0, 1.0)
     crest_min_width_px: float = _f(12.0, 'a crest needs the path at least this wide where '
@@ -338,6 +338,7 @@ def track_outline(score: np.ndarray, near: EdgePlane, config: OutlineConfig | No
     rows, ls, rs, held = [], [], [], []
     # above ``top`` no pixel is path-like: a track reaching it has lost the path
     miss, end = 0, ('top' if top == 0 else 'lost')
+    held_l = held_r = 0
     for y in range(y0, top - 1, -1):
         j = y - top                       # row in the step maps
         lp, rp = (lft, rgt) if y == y0 else (lft + dl, rgt + dr)
@@ -345,9 +346,13 @@ def track_outline(score: np.ndarray, near: EdgePlane, config: OutlineConfig | No
         if width < 2.0:
             end = 'thin'
             break
+        # An edge held for n rows is searched n times wider (re-acquired after a post, or
+        # when it switches between the two sides of a kerb board), up to a tenth of the width.
         win = cfg.window_px + cfg.window_frac * width
-        a_l, b_l = max(math.floor(lp - win), 0), min(math.ceil(lp + win), w - 1) + 1
-        a_r, b_r = max(math.floor(rp - win), 0), min(math.ceil(rp + win), w - 1) + 1
+        win_l = min(win * (1 + held_l), max(win, 0.1 * width))
+        win_r = min(win * (1 + held_r), max(win, 0.1 * width))
+        a_l, b_l = max(math.floor(lp - win_l), 0), min(math.ceil(lp + win_l), w - 1) + 1
+        a_r, b_r = max(math.floor(rp - win_r), 0), min(math.ceil(rp + win_r), w - 1) + 1
         seg_l = left_map[j, a_l:b_l] if b_l > a_l else np.zeros(0, np.float32)
         seg_r = right_map[j, a_r:b_r] if b_r > a_r else np.zeros(0, np.float32)
         il = int(seg_l.argmax()) if seg_l.size else -1
@@ -365,6 +370,8 @@ def track_outline(score: np.ndarray, near: EdgePlane, config: OutlineConfig | No
             lft, rgt = lp, rp
             continue
         miss = 0
+        held_l = 0 if ok_l else held_l + 1
+        held_r = 0 if ok_r else held_r + 1
         # a step peaks on the first / last path pixel: the edge is half a pixel outside
         nl = a_l + _subpixel(seg_l, il) - 0.5 if ok_l else lp
         nr = a_r + _subpixel(seg_r, ir) + 0.5 if ok_r else rp
@@ -448,7 +455,8 @@ def _g_between_rows(near_row: float, far_row: float, x_v: float, f: float, c: np
 
 
 def fit_width_profile(track: PathTrack, vp: np.ndarray, vp2: np.ndarray, f: float,
-                      c: np.ndarray, config: OutlineConfig | None = None
+                      c: np.ndarray, config: OutlineConfig | None = None,
+                      max_abs_slope_rad: float = float(np.deg2rad(35.0))
                       ) -> WidthProfile | None:
     """Hinge fit of the heading-corrected width profile (module step 3); None if too few rows.
 
@@ -458,6 +466,7 @@ def fit_width_profile(track: PathTrack, vp: np.ndarray, vp2: np.ndarray, f: floa
     vp : (3,) near plane's vanishing point (normalised, ``w = 1``).
     vp2 : (3,) VP2 (horizon direction, for the headings).
     f : float, focal length, pixels; c : (2,) principal point.
+    max_abs_slope_rad : float, cap of ``|G|`` (``SlopeConfig.max_abs_slope_rad``).
     """
     cfg = config or OutlineConfig()
     if track.rows.size < 20:
@@ -483,10 +492,15 @@ def fit_width_profile(track: PathTrack, vp: np.ndarray, vp2: np.ndarray, f: floa
     near_row = -a / b if abs(b) > 1e-12 else float('nan')
     b2, a2 = b - hinge, a + hinge * y_b
     far_row = -a2 / b2 if abs(b2) > 1e-12 else -math.inf
-    if np.isfinite(near_row) and np.isfinite(far_row):
-        g = _g_between_rows(near_row, far_row, float(vp[0]), f, c)
-    else:
-        g = math.pi / 4 if hinge > 0 else -math.pi / 4
+    # The hinge's sign is the slope's: a far part wider than the near line predicts rises.
+    # A far line that widens upwards (b2 < 0, or vanishing behind the camera) is steeper
+    # than its vanishing row can say: the slope is then the cap.
+    cap = float(max_abs_slope_rad)
+    g = math.copysign(cap, hinge)
+    if np.isfinite(near_row) and np.isfinite(far_row) and b2 > 0:
+        g_rows = _g_between_rows(near_row, far_row, float(vp[0]), f, c)
+        if g_rows * hinge > 0:
+            g = float(np.clip(g_rows, -cap, cap))
     if far_rows < cfg.min_far_rows:
         g = 0.0
     used = np.zeros(track.rows.size, bool)
@@ -596,7 +610,8 @@ def outline_slope(image: np.ndarray, near: EdgePlane, vp2: np.ndarray,
     if score is None:
         return OutlineSlope(None, 'none', 0.0, reason='no path / ground colour samples')
     track = track_outline(score, near, cfg)
-    profile = fit_width_profile(track, vp, np.asarray(vp2, float), f, c, cfg)
+    profile = fit_width_profile(track, vp, np.asarray(vp2, float), f, c, cfg,
+                                scfg.max_abs_slope_rad)
     if profile is None:
         return OutlineSlope(None, 'none', 0.0, track, reason=f'track too short ({track.end})')
     crest = crest_end(track, profile, score, vp, f, c, cfg, scfg.dead_band_rad)
