@@ -265,6 +265,8 @@
     #     enabled: true
     #     # weight of Lab lightness against the two chroma axes in the path colour model [0.0, 4.0]
     #     lightness_weight: 0.5
+    #     # vertical closing of the path score for the path-inside test (fills plank gaps up to this many rows) [1, 63]
+    #     gap_rows: 9
     #     # Mahalanobis distance squared to the path colour beyond which a pixel is not path [1.0, 1000.0]
     #     gate_d2: 25.0
     #     # box width (pixels) on each side of an edge for the path/ground step [1, 32]
@@ -291,6 +293,10 @@
     #     min_far_rows: 8
     #     # fraction of the straight-line residual the hinge must explain for a profile verdict [0.0, 1.0]
     #     min_gain: 0.6
+    #     # a far part this short decides when it departs by short_min_sigmas residual deviations [1, 1000]
+    #     short_far_rows: 4
+    #     # departure of a short far part from the near line, in residual standard deviations [0.0, 1000000.0]
+    #     short_min_sigmas: 40.0
     #     # a crest needs the path at least this wide where it ends, pixels, and half the near plane's width there [1.0, 10000.0]
     #     crest_min_width_px: 12.0
     #     # a crest ends at least this fraction of the image height below the near horizon [0.0, 1.0]

@@ -159,7 +159,8 @@ def test_large_images_are_tracked_at_a_bounded_scale():
 
 def _profile(far_rows=20, gain=0.9):
     return WidthProfile(near_row=190.0, near_slope=1.0, far_row=150.0, break_row=300.0,
-                        hinge=0.5, gain=gain, far_rows=far_rows, slope_rad=0.08,
+                        hinge=0.5, gain=gain, far_rows=far_rows, deviation_px=20.0,
+                        sigma_px=1.0, slope_rad=0.08,
                         used=np.ones(50, bool), heading=np.zeros(50))
 
 

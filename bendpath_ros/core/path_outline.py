@@ -72,6 +72,7 @@ from bendpath_ros.core.slope import (
 )
 
 __all__ = ['OutlineConfig', 'PathTrack', 'WidthProfile', 'OutlineSlope', 'path_score',
+           'profile_is_clear',
            'track_outline', 'fit_width_profile', 'crest_end', 'outline_slope', 'choose_slope']
 
 _SCORE_CLIP = 8.0
@@ -91,6 +92,8 @@ class OutlineConfig:
     enabled: bool = _f(True, 'estimate the slope from the path outline (width profile)')
     lightness_weight: float = _f(0.5, 'weight of Lab lightness against the two chroma axes '
                                  'in the path colour model', 0.0, 4.0)
+    gap_rows: int = _f(9, 'vertical closing of the path score for the path-inside test '
+                       '(fills plank gaps up to this many rows)', 1, 63)
     gate_d2: float = _f(25.0, 'Mahalanobis distance squared to the path colour beyond '
                         'which a pixel is not path', 1.0, 1000.0)
     step_px: int = _f(5, 'box width (pixels) on each side of an edge for the path/ground '
@@ -114,6 +117,10 @@ class OutlineConfig:
     min_far_rows: int = _f(8, 'rows above the break a profile verdict needs', 1, 1000)
     min_gain: float = _f(0.6, 'fraction of the straight-line residual the hinge must '
                          'explain for a profile verdict', 0.0, 1.0)
+    short_far_rows: int = _f(4, 'a far part this short decides when it departs by '
+                             'short_min_sigmas residual deviations', 1, 1000)
+    short_min_sigmas: float = _f(40.0, 'departure of a short far part from the near line, '
+                                 'in residual standard deviations', 0.0, 1e6)
     crest_min_width_px: float = _f(12.0, 'a crest needs the path at least this wide where '
                                    "it ends, pixels, and half the near plane's width there",
                                    1.0, 10000.0)
@@ -158,7 +165,11 @@ class WidthProfile:
     hinge : float, ``C`` (pixels of width per row; > 0 widens ahead = up-slope).
     gain : float, ``1 - rss_hinge / rss_line`` on the kept rows.
     far_rows : int, kept rows above the break.
-    slope_rad : float, ``G`` of the far plane (0 when it has too few rows).
+    deviation_px : float, how far the far line departs from the near one at the farthest
+        kept row, ``|C| (y_b - y_top)``, pixels of width.
+    sigma_px : float, residual standard deviation of the fit, pixels.
+    slope_rad : float, ``G`` of the far plane (see :func:`profile_is_clear` for when it
+        is evidence).
     used : (R,) bool, the track rows that entered the fit.
     heading : (R,) float, heading of the path centre per track row, rad.
     """
@@ -170,6 +181,8 @@ class WidthProfile:
     hinge: float
     gain: float
     far_rows: int
+    deviation_px: float
+    sigma_px: float
     slope_rad: float
     used: np.ndarray
     heading: np.ndarray
@@ -305,6 +318,29 @@ def _start_interval(score: np.ndarray, near: EdgePlane, y: int) -> tuple[float, 
     return float(st[hit[0]]) - 0.5, float(en[hit[0]]) - 0.5
 
 
+def _start_edges(left_row: np.ndarray, right_row: np.ndarray, run: tuple[float, float],
+                 near: EdgePlane, y0: int, cfg: OutlineConfig) -> tuple[float, float]:
+    """First row's edges: the strongest steps near the near plane's edge lines.
+
+    Searched within 15 % of the plane's width (plus 5 px) of each line; an edge with no
+    step of :attr:`OutlineConfig.min_step` there starts on the line (the board ends).
+    ``run`` (the path run at the plane's centre) is the answer when the two cross.
+    """
+    w = left_row.size
+    xl, xr = float(_edge_x(near.left, y0)), float(_edge_x(near.right, y0))
+    reach = 0.15 * max(xr - xl, 1.0) + 5.0
+    edges = []
+    for resp, x, shift in ((left_row, xl, -0.5), (right_row, xr, 0.5)):
+        a = int(np.clip(math.floor(x - reach), 0, w - 1))
+        b = int(np.clip(math.ceil(x + reach), a + 1, w))
+        seg = resp[a:b]
+        i = int(seg.argmax())
+        edges.append(a + _subpixel(seg, i) + shift if seg[i] >= cfg.min_step else x)
+    if edges[1] - edges[0] < 2.0:
+        return run
+    return edges[0], edges[1]
+
+
 def track_outline(score: np.ndarray, near: EdgePlane, config: OutlineConfig | None = None
                   ) -> PathTrack:
     """Follow the path's two edges from the nearest board row upwards (module step 2).
@@ -331,8 +367,14 @@ def track_outline(score: np.ndarray, near: EdgePlane, config: OutlineConfig | No
     k = int(cfg.step_px)
     visited = np.flatnonzero((score[:y0 + 1] > -_SCORE_CLIP).any(axis=1))
     top = int(visited[0]) if visited.size else 0
-    left_map, right_map, cs = _step_maps(score[top:y0 + 1], k)
-    lft, rgt = start
+    band = score[top:y0 + 1]
+    left_map, right_map, _ = _step_maps(band, k)
+    # "Path inside" is tested on a vertical closing of the score: it fills the dark gaps
+    # between transverse planks (up to ``gap_rows`` rows) without moving the outline.
+    closed = cv2.morphologyEx(band, cv2.MORPH_CLOSE, np.ones((int(cfg.gap_rows), 1), np.uint8))
+    cs = np.zeros((closed.shape[0], w + 1), np.float32)
+    np.cumsum(closed, axis=1, dtype=np.float32, out=cs[:, 1:])
+    lft, rgt = _start_edges(left_map[-1], right_map[-1], start, near, y0, cfg)
     dl = float(_edge_x(near.left, y0 - 1) - _edge_x(near.left, y0))
     dr = float(_edge_x(near.right, y0 - 1) - _edge_x(near.right, y0))
     rows, ls, rs, held = [], [], [], []
@@ -493,21 +535,45 @@ def fit_width_profile(track: PathTrack, vp: np.ndarray, vp2: np.ndarray, f: floa
     b2, a2 = b - hinge, a + hinge * y_b
     far_row = -a2 / b2 if abs(b2) > 1e-12 else -math.inf
     # The hinge's sign is the slope's: a far part wider than the near line predicts rises.
-    # A far line that widens upwards (b2 < 0, or vanishing behind the camera) is steeper
-    # than its vanishing row can say: the slope is then the cap.
+    # A far line that does not narrow upwards (b2 <= 0) has its vanishing row out of reach:
+    # over at least short_far_rows rows that is a steep rise (the cap); a shorter one gives
+    # no slope, as does a vanishing row that disagrees with the hinge.  Measured on
+    # random_spec(7000.. / 9000.. / 11000.. / 13000..): the cap beats "no slope" there by
+    # +0.045 / +0.037 / 0 / +0.026 sign right.
     cap = float(max_abs_slope_rad)
-    g = math.copysign(cap, hinge)
+    g = 0.0
+    if b2 <= 0 and hinge > 0 and far_rows >= cfg.short_far_rows:
+        g = cap
     if np.isfinite(near_row) and np.isfinite(far_row) and b2 > 0:
         g_rows = _g_between_rows(near_row, far_row, float(vp[0]), f, c)
         if g_rows * hinge > 0:
             g = float(np.clip(g_rows, -cap, cap))
-    if far_rows < cfg.min_far_rows:
-        g = 0.0
     used = np.zeros(track.rows.size, bool)
     used[np.flatnonzero(use)[keep]] = True
     return WidthProfile(near_row=float(near_row), near_slope=float(b), far_row=float(far_row),
                         break_row=y_b, hinge=float(hinge), gain=float(1.0 - rss / max(rss0, 1e-9)),
-                        far_rows=far_rows, slope_rad=float(g), used=used, heading=theta)
+                        far_rows=far_rows, deviation_px=float(abs(hinge) * (y_b - y[keep].min())),
+                        sigma_px=float(math.sqrt(rss / max(int(keep.sum()) - 3, 1))),
+                        slope_rad=float(g), used=used, heading=theta)
+
+
+def profile_is_clear(profile: WidthProfile, config: OutlineConfig | None = None) -> bool:
+    """Tell whether the far part of a width profile is evidence enough for a verdict.
+
+    Never when the fit gave no slope (a far part widening upwards).  Otherwise either
+    :attr:`OutlineConfig.min_far_rows` far rows whose hinge explains
+    :attr:`OutlineConfig.min_gain` of the straight line's residual, or a short far part
+    (:attr:`OutlineConfig.short_far_rows`) departing from the near line by
+    :attr:`OutlineConfig.short_min_sigmas` residual deviations (a far plane seen over few
+    rows: steep, or far away).
+    """
+    cfg = config or OutlineConfig()
+    if profile.slope_rad == 0.0:
+        return False
+    if profile.far_rows >= cfg.min_far_rows and profile.gain >= cfg.min_gain:
+        return True
+    return (profile.far_rows >= cfg.short_far_rows
+            and profile.deviation_px >= cfg.short_min_sigmas * max(profile.sigma_px, 0.3))
 
 
 def _straight_end(track: PathTrack, near_top: float, tol: float) -> bool:
@@ -571,7 +637,8 @@ def crest_end(track: PathTrack, profile: WidthProfile, score: np.ndarray, vp: np
             > cfg.crest_above_max):
         return None
     depression = _g_between_rows(profile.near_row, y_end, float(vp[0]), f, c)
-    return min(profile.slope_rad, depression, -1.5 * dead_band_rad)
+    g_far = profile.slope_rad if profile_is_clear(profile, cfg) else 0.0
+    return min(g_far, depression, -1.5 * dead_band_rad)
 
 
 def outline_slope(image: np.ndarray, near: EdgePlane, vp2: np.ndarray,
@@ -646,9 +713,7 @@ def choose_slope(dom: DominantSlope, outline: OutlineSlope | None, board_kind: s
     if outline is None or outline.slope_rad is None or outline.profile is None:
         return dom
     conf = float(np.clip(vp_confidence, 0.0, 1.0))
-    strong = (outline.kind == 'crest'
-              or (outline.profile.far_rows >= cfg.min_far_rows
-                  and outline.profile.gain >= cfg.min_gain))
+    strong = outline.kind == 'crest' or profile_is_clear(outline.profile, cfg)
     if not strong:
         if board_kind in ('far', 'crest'):
             return dom
