@@ -263,6 +263,8 @@
     #   outline:
     #     # estimate the slope from the path outline (width profile)
     #     enabled: true
+    #     # learn and apply the path colour model on the image halved (about 4 ms less at 640x480)
+    #     half_resolution: true
     #     # weight of Lab lightness against the two chroma axes in the path colour model [0.0, 4.0]
     #     lightness_weight: 0.5
     #     # vertical closing of the path score for the path-inside test (fills plank gaps up to this many rows) [1, 63]

@@ -72,7 +72,7 @@ from bendpath_ros.core.slope import (
 )
 
 __all__ = ['OutlineConfig', 'PathTrack', 'WidthProfile', 'OutlineSlope', 'path_score',
-           'profile_is_clear',
+           'profile_is_clear', 'outline_decides',
            'track_outline', 'fit_width_profile', 'crest_end', 'outline_slope', 'choose_slope']
 
 _SCORE_CLIP = 8.0
@@ -90,6 +90,8 @@ class OutlineConfig:
     """Parameters of the path-outline slope estimator (module docstring)."""
 
     enabled: bool = _f(True, 'estimate the slope from the path outline (width profile)')
+    half_resolution: bool = _f(True, 'learn and apply the path colour model on the image '
+                               'halved (about 4 ms less at 640x480)')
     lightness_weight: float = _f(0.5, 'weight of Lab lightness against the two chroma axes '
                                  'in the path colour model', 0.0, 4.0)
     gap_rows: int = _f(9, 'vertical closing of the path score for the path-inside test '
@@ -241,19 +243,24 @@ def path_score(image: np.ndarray, near: EdgePlane, config: OutlineConfig | None 
     if abs(near.vp[2]) > 1e-12:
         top = int(np.clip(near.vp[1] / near.vp[2] - h / 3.0, 0, h - 8))
     y_first = max(top - 3, 0)
-    lab = cv2.cvtColor(cv2.GaussianBlur(img[y_first:], (5, 5), 0),
-                       cv2.COLOR_BGR2Lab).astype(np.float32)
+    # The colour model works on the image halved (pyrDown also blurs); the score is
+    # brought back to full resolution (edges keep sub-pixel positions after the blur).
+    small = cv2.pyrDown(img[y_first:]) if cfg.half_resolution else cv2.GaussianBlur(
+        img[y_first:], (5, 5), 0)
+    s_f = 2.0 if cfg.half_resolution else 1.0
+    lab = cv2.cvtColor(small, cv2.COLOR_BGR2Lab).astype(np.float32)
     lab[..., 0] *= cfg.lightness_weight
+    hs, ws = lab.shape[:2]
     y0 = int(np.clip(near.y_range[0], 0, h - 1))
     y1 = int(np.clip(near.y_range[1] + 0.3 * (h - near.y_range[1]), y0 + 2, h))
     ys = np.arange(y0, y1, 2)
-    xl, xr = _edge_x(near.left, ys), _edge_x(near.right, ys)
+    xl, xr = _edge_x(near.left, ys) / s_f, _edge_x(near.right, ys) / s_f
     pw = (xr - xl)[:, None]
-    cols = np.arange(w)[None, :]
+    cols = np.arange(ws)[None, :]
     inner = (cols > xl[:, None] + 0.1 * pw) & (cols < xr[:, None] - 0.1 * pw)
     outer = (((cols < xl[:, None] - 0.15 * pw) & (cols > xl[:, None] - pw))
              | ((cols > xr[:, None] + 0.15 * pw) & (cols < xr[:, None] + pw)))
-    band = lab[np.maximum(ys - y_first, 0)]
+    band = lab[np.clip(((ys - y_first) / s_f).astype(int), 0, hs - 1)]
     p_samples, g_samples = band[inner], band[outer]
     if len(p_samples) < 20 or len(g_samples) < 20:
         return None
@@ -263,8 +270,13 @@ def path_score(image: np.ndarray, near: EdgePlane, config: OutlineConfig | None 
     score = 0.5 * ((_mahalanobis2(lab, mg, ig) + lg) - (d_path + lp))
     score = np.clip(score, -_SCORE_CLIP, _SCORE_CLIP)
     score[d_path > cfg.gate_d2] = -_SCORE_CLIP
+    score = score.astype(np.float32)
+    if cfg.half_resolution:
+        score = cv2.resize(score, (w, h - y_first), interpolation=cv2.INTER_LINEAR)
+    else:
+        score = cv2.blur(score, (3, 3))
     out = np.full((h, w), -_SCORE_CLIP, np.float32)
-    out[y_first:] = cv2.blur(score.astype(np.float32), (3, 3))
+    out[y_first:] = score
     out[:top] = -_SCORE_CLIP
     return out
 
@@ -698,6 +710,14 @@ def _scaled_plane(near: EdgePlane, s: float) -> EdgePlane:
                      y_range=(near.y_range[0] * s, near.y_range[1] * s))
 
 
+def outline_decides(outline: OutlineSlope | None, config: OutlineConfig | None = None
+                    ) -> bool:
+    """Tell whether ``outline`` settles the frame's slope alone (a crest or a clear profile)."""
+    if outline is None or outline.slope_rad is None or outline.profile is None:
+        return False
+    return outline.kind == 'crest' or profile_is_clear(outline.profile, config)
+
+
 def choose_slope(dom: DominantSlope, outline: OutlineSlope | None, board_kind: str | None,
                  vp_confidence: float, config: OutlineConfig | None = None,
                  slope_config: SlopeConfig | None = None) -> DominantSlope:
@@ -713,8 +733,7 @@ def choose_slope(dom: DominantSlope, outline: OutlineSlope | None, board_kind: s
     if outline is None or outline.slope_rad is None or outline.profile is None:
         return dom
     conf = float(np.clip(vp_confidence, 0.0, 1.0))
-    strong = outline.kind == 'crest' or profile_is_clear(outline.profile, cfg)
-    if not strong:
+    if not outline_decides(outline, cfg):
         if board_kind in ('far', 'crest'):
             return dom
         g = 0.0

@@ -52,7 +52,12 @@ from bendpath_ros.core.bending.surfaces import SurfaceConfig, combine
 from bendpath_ros.core.forest import ForestConfig
 from bendpath_ros.core.fusion import FusionConfig, understand_auto, understand_forest_method
 from bendpath_ros.core.lines import LineConfig, detect_segments
-from bendpath_ros.core.path_outline import OutlineConfig, choose_slope, outline_slope
+from bendpath_ros.core.path_outline import (
+    OutlineConfig,
+    choose_slope,
+    outline_decides,
+    outline_slope,
+)
 from bendpath_ros.core.reconstruction import (
     ReconstructionInput,
     bending_quads,
@@ -510,7 +515,12 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
                                                    np.ones(len(sl), np.int64)]))
     dom = dominant_slope(cands, van.confidence, cfg.slope)
     board_width = None
-    if planes:
+    outline = None
+    if planes and cfg.outline.enabled:
+        # The path's outline (width profile per row, core.path_outline) decides when it is
+        # clear; the board-width stage below then is not needed.
+        outline = outline_slope(image, planes[0], van.vp2, cfg.outline, cfg.slope)
+    if planes and not outline_decides(outline, cfg.outline):
         # Texture gradient of the transverse boards (slope.board_width_slope) decides when
         # it has evidence; the far band is re-detected at full resolution.
         far_seg = far_band_segments(image, planes[0], cfg.slope)
@@ -522,11 +532,7 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
             # An up-slope must show its path above the near horizon (Eq. 30).
             dom = without_unseen_rise(dom, path_above_horizon(
                 image, planes[0], planes[0].y_range[0], cfg.slope), cfg.slope)
-    outline = None
-    if planes and cfg.outline.enabled:
-        # The path's outline (width profile per row) decides when it is clear
-        # (core.path_outline).
-        outline = outline_slope(image, planes[0], van.vp2, cfg.outline, cfg.slope)
+    if outline is not None:
         dom = choose_slope(dom, outline, None if board_width is None else board_width.kind,
                            van.confidence, cfg.outline, cfg.slope)
     timer.lap('slope')
