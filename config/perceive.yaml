@@ -292,9 +292,9 @@
     #     # break rows tried by the hinge fit [2, 400]
     #     break_grid: 40
     #     # rows above the break a profile verdict needs [1, 1000]
-    #     min_far_rows: 8
+    #     min_far_rows: 12
     #     # fraction of the straight-line residual the hinge must explain for a profile verdict [0.0, 1.0]
-    #     min_gain: 0.6
+    #     min_gain: 0.4
     #     # a far part this short decides when it departs by short_min_sigmas residual deviations [1, 1000]
     #     short_far_rows: 4
     #     # departure of a short far part from the near line, in residual standard deviations [0.0, 1000000.0]

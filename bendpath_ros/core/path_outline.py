@@ -116,8 +116,8 @@ class OutlineConfig:
     near_frac: float = _f(0.4, 'lowest fraction of the rows from the first row to the near '
                           'horizon taken as the near plane', 0.05, 0.9)
     break_grid: int = _f(40, 'break rows tried by the hinge fit', 2, 400)
-    min_far_rows: int = _f(8, 'rows above the break a profile verdict needs', 1, 1000)
-    min_gain: float = _f(0.6, 'fraction of the straight-line residual the hinge must '
+    min_far_rows: int = _f(12, 'rows above the break a profile verdict needs', 1, 1000)
+    min_gain: float = _f(0.4, 'fraction of the straight-line residual the hinge must '
                          'explain for a profile verdict', 0.0, 1.0)
     short_far_rows: int = _f(4, 'a far part this short decides when it departs by '
                              'short_min_sigmas residual deviations', 1, 1000)

@@ -1,15 +1,17 @@
-"""Slope accuracy of the bending method on generated scenes, both G estimators side by side.
+"""Slope accuracy of the bending method on generated scenes, the G estimators side by side.
 
 Run ``python -m bendpath_ros.evaluation.bending_slope [--frames N] [--seed S]``.  Scenes are
 ``random_spec(seed + i)`` (the frames of ``bendpath synth --seed S``); each is understood
-with ``SlopeConfig.method = 'rays'`` (default, exact pinhole geometry) and ``'eq33'``
-(the paper's Eq. 33), and the table gives, per range of the true |slope|: frames, Table 3
+with ``SlopeConfig.method = 'rays'`` (default, exact pinhole geometry), ``'eq33'`` (the
+paper's Eq. 33) and, as the baseline of the same run, ``'rays'`` without the path-outline
+estimator (``OutlineConfig.enabled = False``: the slope as it was before
+``core.path_outline``).  The table gives, per range of the true |slope|: frames, Table 3
 motion right (``motion_for_slope`` with the configured dead band), sign right (frames
 with |true slope| > 3 deg; an estimate inside the dead band counts as no sign) and the
 median absolute error in degrees.  A second table splits the sign accuracy by scene kind
-(fence style, kerb boards, bend), a third by the verdict of the board-width stage
-(``details['board_width_slope'].kind``: far plane found, crest, no evidence) with the
-flat frames kept flat.
+(fence style, kerb boards, bend), a third by the verdict of the outline stage
+(``details['outline_slope']``: a clear profile, a crest, a weak profile left to the
+board-width stage, no outline) with the flat frames kept flat.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ def main(argv=None) -> int:
     """Print the slope tables."""
     import cv2
 
+    from bendpath_ros.core.path_outline import outline_decides
     from bendpath_ros.core.pipeline import PipelineConfig, understand
     from bendpath_ros.core.slope import SlopeConfig, motion_for_slope
     from bendpath_ros.core.synthetic import random_spec, render_scene
@@ -37,16 +40,19 @@ def main(argv=None) -> int:
     cv2.setNumThreads(1)
     base = PipelineConfig()
     configs = {m: replace(base, slope=replace(base.slope, method=m)) for m in ('rays', 'eq33')}
+    configs['rays, no outline'] = replace(base, outline=replace(base.outline, enabled=False))
     db = SlopeConfig().dead_band_rad
     rows = []
     for i in range(args.frames):
         sc = render_scene(random_spec(args.seed + i))
         res = {m: understand(sc.image, 'bending', c) for m, c in configs.items()}
         est = {m: r.slope_rad for m, r in res.items()}
-        bw = res['rays'].details.get('board_width_slope')
+        out = res['rays'].details.get('outline_slope')
+        verdict = ('no board plane' if out is None else out.kind if outline_decides(out)
+                   else 'weak profile' if out.profile is not None else 'no outline')
         s = sc.spec
         rows.append((sc.slope_rad, est, s.fence_style, s.kerb_width_m > 0,
-                     s.bend_curvature != 0.0, 'no board plane' if bw is None else bw.kind))
+                     s.bend_curvature != 0.0, verdict))
     true = np.rad2deg([r[0] for r in rows])
     print(f'{args.frames} generated frames (random_spec({args.seed} + i)), dead band '
           f'{np.rad2deg(db):.1f} deg')
@@ -85,13 +91,13 @@ def main(argv=None) -> int:
                           f'{"bend" if bend else "straight"} | {sel.sum()} | '
                           f'{sign_ok[sel].mean():.3f} |')
     print()
-    print('| board-width verdict (rays) | n | n with abs. true > 3 deg | sign right | '
+    print('| outline verdict (rays) | n | n with abs. true > 3 deg | sign right | '
           'n flat (abs. true < 1 deg) | kept flat |')
     print('|---|---|---|---|---|---|')
     kinds = np.array([r[5] for r in rows])
     flat = np.abs(true) < 1.0
     kept = np.abs(np.where(np.isfinite(est), est, 0.0)) <= db
-    for kind in ('far', 'crest', 'none', 'no board plane'):
+    for kind in ('profile', 'crest', 'weak profile', 'no outline', 'no board plane'):
         sel = kinds == kind
         if sel.any():
             sg = f'{sign_ok[sel & big].mean():.3f}' if (sel & big).any() else '-'
