@@ -308,7 +308,7 @@
     #     # largest fraction of path-like rows just above a crest [0.0, 1.0]
     #     crest_above_max: 0.15
     #     # images taller than this are tracked at a reduced scale [32, 8192]
-    #     max_rows: 720
+    #     max_rows: 480
     #   bending:
     #     # bending surfaces reported (best supported first) [0, 1000]
     #     max_surfaces: 12

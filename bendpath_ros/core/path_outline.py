@@ -47,11 +47,29 @@ the vanishing point stage is biased on these scenes (estimated / true median 1.2
 90th percentile 2.3 / 2.2), the prior within 0.81-1.23 of the truth for 80 % of them.
 
 How the pipeline uses it (``pipeline.understand_bending``, :func:`choose_slope`): a crest
-verdict or a profile with at least :attr:`OutlineConfig.min_far_rows` far rows whose hinge
-explains :attr:`OutlineConfig.min_gain` of the straight-line residual decides; otherwise
-the board-width stage decides when it has a verdict, else the frame is horizontal; without
-an outline (no near board plane, no colour contrast, a short track) the previous dominant
-slope stands.
+verdict or a clear profile (:func:`profile_is_clear`) decides, and the board-width stage of
+``core.slope`` is then skipped; otherwise that stage decides when it has a verdict, else the
+frame is horizontal; without an outline (no near board plane, no colour contrast, a short
+track) the dominant slope of ``core.slope`` stands.
+
+Measured (``python -m bendpath_ros.evaluation.bending_slope --frames 200 --seed S``, sign
+right on frames with abs. slope > 3 deg / flat frames kept flat, the same command's
+no-outline baseline in brackets): S = 7000: 0.936 (0.691) / 0.889 (0.889); 9000: 0.852
+(0.556) / 0.883 (0.817); 11000: 0.866 (0.625) / 0.870 (0.926); 13000: 0.842 (0.605) /
+0.828 (0.914).  Seeds 7000 and 9000 were used to develop the thresholds, 11000 and 13000
+only to measure.  Median abs. error on the sloped frames 1.5-1.8 deg (3.0-4.0 before).
+Where the outline decides it is right on 0.97-0.98 of the sloped frames; the remaining
+errors are frames with a weak profile (bends turning the path out of the tracked window, a
+far section only a few rows high, ground coloured like the path) or without a near board
+plane.  Cost at 640x480: about 8 ms per plank frame (colour model on the halved image
+3 ms, the track 4 ms), minus the 6 ms full-resolution line detection of the board-width
+stage where the outline decides (``python -m bendpath_ros.evaluation.bending_timing``:
+``bending`` 31.5 -> 36.8 ms median).  Tried and not kept (same command, same seeds): the
+colour model at full resolution (no better, 4 ms slower), a vertical closing of the score
+for the edge steps (flat frames kept flat -0.05 to -0.13), a crest test that rejects path
+pixels beside the end (bends; it also rejected true crests next to fence rails: sign right
+-0.01 to -0.03), a check that the near width line vanishes near the board plane's horizon
+(sign right -0.02), leaving the track's last rows out of the fit (-0.01 to -0.04).
 """
 
 from __future__ import annotations
@@ -132,7 +150,7 @@ class OutlineConfig:
                                    'line by at most this fraction of the width', 0.0, 5.0)
     crest_above_max: float = _f(0.15, 'largest fraction of path-like rows just above a '
                                 'crest', 0.0, 1.0)
-    max_rows: int = _f(720, 'images taller than this are tracked at a reduced scale',
+    max_rows: int = _f(480, 'images taller than this are tracked at a reduced scale',
                        32, 8192)
 
 

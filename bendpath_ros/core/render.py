@@ -49,7 +49,11 @@ def _pt(p, lim):
 
 def overlay(image: np.ndarray, result: SceneUnderstanding, alpha: float = 0.45
             ) -> np.ndarray:
-    """Overlay ``(H, W, 3)`` BGR of the surfaces, lines, vanishing points, slope, motion."""
+    """Overlay ``(H, W, 3)`` BGR of the surfaces, lines, vanishing points, slope, motion.
+
+    With a path-outline verdict in ``result.details['outline_slope']`` its tracked edges
+    are drawn too (:func:`_draw_outline`).
+    """
     img = _bgr(image)
     h, w = img.shape[:2]
     if h == 0 or w == 0:
@@ -85,11 +89,37 @@ def overlay(image: np.ndarray, result: SceneUnderstanding, alpha: float = 0.45
             if abs(p[2]) > 1e-9 and src == 0:
                 cv2.drawMarker(out, _pt(p[:2] / p[2], lim), (255, 0, 255),
                                cv2.MARKER_DIAMOND, 10, 1)
+    _draw_outline(out, result.details.get('outline_slope') if result.details else None, lim)
     scale = max(0.4, min(w, h) / 700.0)
     g_txt = 'n/a' if result.slope_rad is None else f'{np.rad2deg(result.slope_rad):+.1f} deg'
     _text(out, f'{result.method}: slope {g_txt}  motion {result.motion}  '
                f'conf {result.confidence:.2f}', (8, int(22 * scale / 0.6)), scale)
     return out
+
+
+def _draw_outline(out: np.ndarray, outline, lim: int) -> None:
+    """Draw the tracked path edges of ``core.path_outline`` (orange; the fitted rows thicker).
+
+    The near and far vanishing rows of the width profile are short white / magenta ticks
+    at the image's left border, the break row a grey tick.
+    """
+    track = getattr(outline, 'track', None)
+    if track is None or track.rows.size < 2:
+        return
+    used = (outline.profile.used if outline.profile is not None
+            else np.zeros(track.rows.size, bool))
+    for side in (track.left, track.right):
+        pts = np.stack([side, track.rows], axis=1)
+        cv2.polylines(out, [np.clip(np.round(pts), -lim, lim).astype(np.int32)], False,
+                      (0, 140, 255), 1, cv2.LINE_AA)
+        for p in pts[used][::3]:
+            cv2.circle(out, _pt(p, lim), 1, (0, 140, 255), -1)
+    prof = outline.profile
+    if prof is not None:
+        for row, col in ((prof.near_row, (255, 255, 255)), (prof.far_row, (255, 0, 255)),
+                         (prof.break_row, (160, 160, 160))):
+            if np.isfinite(row) and 0 <= row < out.shape[0]:
+                cv2.line(out, (0, int(row)), (14, int(row)), col, 2)
 
 
 def _look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:

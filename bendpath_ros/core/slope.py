@@ -63,6 +63,10 @@ Dominant slope of a frame
    is higher, Eq. 30); an up-slope verdict with no path-coloured pixels above the near
    horizon becomes horizontal.
 
+6. The path's outline (``core.path_outline``, beyond the paper) runs before step 4 and,
+   where its width profile is clear, decides instead of steps 1-5 (sign right 0.84-0.94
+   instead of 0.56-0.69 on four seed banks; its module docstring has the figures).
+
 Measured with ``python -m bendpath_ros.evaluation.bending_slope --frames 200`` (rays),
 seeds 7000.. / 9000..: steps 1-3 alone gave sign right on 0.33 / 0.32 of the frames
 with abs. slope > 3 deg and kept 0.88 / 0.78 of the flat frames flat; with step 4 (and
