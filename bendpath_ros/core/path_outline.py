@@ -566,13 +566,15 @@ def fit_width_profile(track: PathTrack, vp: np.ndarray, vp2: np.ndarray, f: floa
     far_row = -a2 / b2 if abs(b2) > 1e-12 else -math.inf
     # The hinge's sign is the slope's: a far part wider than the near line predicts rises.
     # A far line that does not narrow upwards (b2 <= 0) has its vanishing row out of reach:
-    # over at least short_far_rows rows that is a steep rise (the cap); a shorter one gives
-    # no slope, as does a vanishing row that disagrees with the hinge.  Measured on
-    # random_spec(7000.. / 9000.. / 11000.. / 13000..): the cap beats "no slope" there by
-    # +0.045 / +0.037 / 0 / +0.026 sign right.
+    # over at least min_far_rows rows that is a steep rise (the cap); a shorter one gives
+    # no slope (a track that ran into rails or background at a down-slope's end looks the
+    # same), as does a vanishing row that disagrees with the hinge.  Measured on
+    # random_spec(7000.. / 9000.. / 11000.. / 13000..): against the cap from
+    # short_far_rows on, opposite-sign verdicts 12 instead of 14, flat frames kept flat
+    # +0.07 summed over the four banks, sign right -0.035 summed.
     cap = float(max_abs_slope_rad)
     g = 0.0
-    if b2 <= 0 and hinge > 0 and far_rows >= cfg.short_far_rows:
+    if b2 <= 0 and hinge > 0 and far_rows >= cfg.min_far_rows:
         g = cap
     if np.isfinite(near_row) and np.isfinite(far_row) and b2 > 0:
         g_rows = _g_between_rows(near_row, far_row, float(vp[0]), f, c)
