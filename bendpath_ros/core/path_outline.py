@@ -75,11 +75,12 @@ pixels beside the end (bends; it also rejected true crests next to fence rails: 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
+from bendpath_ros.core._config import param
 from bendpath_ros.core.slope import (
     DominantSlope,
     EdgePlane,
@@ -96,61 +97,54 @@ __all__ = ['OutlineConfig', 'PathTrack', 'WidthProfile', 'OutlineSlope', 'path_s
 _SCORE_CLIP = 8.0
 
 
-def _f(default, description, lo=None, hi=None):
-    meta = {'description': description}
-    if lo is not None:
-        meta['range'] = (lo, hi)
-    return field(default=default, metadata=meta)
-
-
 @dataclass(frozen=True)
 class OutlineConfig:
     """Parameters of the path-outline slope estimator (module docstring)."""
 
-    enabled: bool = _f(True, 'estimate the slope from the path outline (width profile)')
-    half_resolution: bool = _f(True, 'learn and apply the path colour model on the image '
+    enabled: bool = param(True, 'estimate the slope from the path outline (width profile)')
+    half_resolution: bool = param(True, 'learn and apply the path colour model on the image '
                                'halved (about 4 ms less at 640x480)')
-    lightness_weight: float = _f(0.5, 'weight of Lab lightness against the two chroma axes '
+    lightness_weight: float = param(0.5, 'weight of Lab lightness against the two chroma axes '
                                  'in the path colour model', 0.0, 4.0)
-    gap_rows: int = _f(9, 'vertical closing of the path score for the path-inside test '
+    gap_rows: int = param(9, 'vertical closing of the path score for the path-inside test '
                        '(fills plank gaps up to this many rows)', 1, 63)
-    gate_d2: float = _f(25.0, 'Mahalanobis distance squared to the path colour beyond '
+    gate_d2: float = param(25.0, 'Mahalanobis distance squared to the path colour beyond '
                         'which a pixel is not path', 1.0, 1000.0)
-    step_px: int = _f(5, 'box width (pixels) on each side of an edge for the path/ground '
+    step_px: int = param(5, 'box width (pixels) on each side of an edge for the path/ground '
                       'step', 1, 32)
-    min_step: float = _f(1.0, 'smallest step (mean log-likelihood ratio inside minus '
+    min_step: float = param(1.0, 'smallest step (mean log-likelihood ratio inside minus '
                          'outside) that is an edge', 0.0, 16.0)
-    window_px: float = _f(1.5, 'edge search half-window around the prediction, pixels',
+    window_px: float = param(1.5, 'edge search half-window around the prediction, pixels',
                           0.5, 50.0)
-    window_frac: float = _f(0.02, 'plus this fraction of the predicted width', 0.0, 1.0)
-    trend_gain: float = _f(0.3, "weight of the newest row in the edges' per-row drift",
+    window_frac: float = param(0.02, 'plus this fraction of the predicted width', 0.0, 1.0)
+    trend_gain: float = param(0.3, "weight of the newest row in the edges' per-row drift",
                            0.0, 1.0)
-    max_miss_rows: int = _f(4, 'rows without an edge (or path inside) that end the track',
+    max_miss_rows: int = param(4, 'rows without an edge (or path inside) that end the track',
                             0, 100)
-    min_width_px: float = _f(4.0, 'rows narrower than this are not used in the fit',
+    min_width_px: float = param(4.0, 'rows narrower than this are not used in the fit',
                              1.0, 1000.0)
-    max_heading_rad: float = _f(0.6, 'rows whose path heading (bend) exceeds this are not '
+    max_heading_rad: float = param(0.6, 'rows whose path heading (bend) exceeds this are not '
                                 'used in the fit', 0.0, 1.5)
-    near_frac: float = _f(0.4, 'lowest fraction of the rows from the first row to the near '
+    near_frac: float = param(0.4, 'lowest fraction of the rows from the first row to the near '
                           'horizon taken as the near plane', 0.05, 0.9)
-    break_grid: int = _f(40, 'break rows tried by the hinge fit', 2, 400)
-    min_far_rows: int = _f(12, 'rows above the break a profile verdict needs', 1, 1000)
-    min_gain: float = _f(0.4, 'fraction of the straight-line residual the hinge must '
+    break_grid: int = param(40, 'break rows tried by the hinge fit', 2, 400)
+    min_far_rows: int = param(12, 'rows above the break a profile verdict needs', 1, 1000)
+    min_gain: float = param(0.4, 'fraction of the straight-line residual the hinge must '
                          'explain for a profile verdict', 0.0, 1.0)
-    short_far_rows: int = _f(4, 'a far part this short decides when it departs by '
+    short_far_rows: int = param(4, 'a far part this short decides when it departs by '
                              'short_min_sigmas residual deviations', 1, 1000)
-    short_min_sigmas: float = _f(40.0, 'departure of a short far part from the near line, '
+    short_min_sigmas: float = param(40.0, 'departure of a short far part from the near line, '
                                  'in residual standard deviations', 0.0, 1e6)
-    crest_min_width_px: float = _f(12.0, 'a crest needs the path at least this wide where '
+    crest_min_width_px: float = param(12.0, 'a crest needs the path at least this wide where '
                                    "it ends, pixels, and half the near plane's width there",
                                    1.0, 10000.0)
-    crest_min_drop_frac: float = _f(0.104, 'a crest ends at least this fraction of the '
+    crest_min_drop_frac: float = param(0.104, 'a crest ends at least this fraction of the '
                                     'image height below the near horizon', 0.0, 1.0)
-    crest_straight_tol: float = _f(0.3, "a crest's end deviates from the near centre "
+    crest_straight_tol: float = param(0.3, "a crest's end deviates from the near centre "
                                    'line by at most this fraction of the width', 0.0, 5.0)
-    crest_above_max: float = _f(0.15, 'largest fraction of path-like rows just above a '
+    crest_above_max: float = param(0.15, 'largest fraction of path-like rows just above a '
                                 'crest', 0.0, 1.0)
-    max_rows: int = _f(480, 'images taller than this are tracked at a reduced scale',
+    max_rows: int = param(480, 'images taller than this are tracked at a reduced scale',
                        32, 8192)
 
 
