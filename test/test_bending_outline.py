@@ -189,3 +189,20 @@ def test_fit_width_profile_needs_rows():
                       np.zeros(10, bool), 'lost')
     assert fit_width_profile(short, np.array([CX, Y_HORIZON, 1.0]), VP2, F,
                              np.array([CX, CY])) is None
+
+
+def test_the_track_starts_on_the_path_when_the_board_lines_are_too_narrow():
+    # board ends that miss the edges (a plane half as wide, vanishing lower) must not pull
+    # the track inside the path: the start comes from the path run of the first row
+    img, near = _draw(y_break=300.0, y_psi=160.0)
+    wrong = EdgePlane(vp=np.array([CX, 260.0, 1.0]),
+                      left=_line_through((CX, 260.0), (CX - 0.5 * HALF_BOTTOM, H - 1.0)),
+                      right=_line_through((CX, 260.0), (CX + 0.5 * HALF_BOTTOM, H - 1.0)),
+                      n_left=8, n_right=8, y_range=(380.0, 470.0))
+    track = track_outline(path_score(img, near), wrong)
+    rows = track.rows.astype(float)
+    near_rows = rows > 310
+    want_l, want_r = _edges(rows[near_rows], Y_HORIZON, H - 1.0, HALF_BOTTOM)
+    assert near_rows.sum() > 100
+    assert np.median(np.abs(track.left[near_rows] - want_l)) < 1.5
+    assert np.median(np.abs(track.right[near_rows] - want_r)) < 1.5

@@ -329,9 +329,15 @@ def _subpixel(resp: np.ndarray, i: int) -> float:
     return float(i)
 
 
-def _start_interval(score: np.ndarray, near: EdgePlane, y: int) -> tuple[float, float] | None:
-    """Return the run of path-like pixels of row ``y`` around the near plane's centre."""
+def _start_interval(score: np.ndarray, near: EdgePlane, y: int,
+                    x_centre: float | None = None) -> tuple[float, float] | None:
+    """Return the run of path-like pixels of row ``y`` around the near plane's centre.
+
+    ``x_centre`` replaces the plane's centre column when given.
+    """
     xc = 0.5 * float(_edge_x(near.left, y) + _edge_x(near.right, y))
+    if x_centre is not None:
+        xc = float(x_centre)
     row = (score[y] > 0).astype(np.uint8)[None]
     row = cv2.morphologyEx(row, cv2.MORPH_CLOSE, np.ones((1, 5), np.uint8))[0]
     d = np.diff(np.concatenate([[0], row, [0]]).astype(np.int8))
@@ -344,17 +350,17 @@ def _start_interval(score: np.ndarray, near: EdgePlane, y: int) -> tuple[float, 
 
 def _start_edges(left_row: np.ndarray, right_row: np.ndarray, run: tuple[float, float],
                  near: EdgePlane, y0: int, cfg: OutlineConfig) -> tuple[float, float]:
-    """First row's edges: the strongest steps near the near plane's edge lines.
+    """First row's edges: the strongest steps near the ends of the path run ``run``.
 
-    Searched within 15 % of the plane's width (plus 5 px) of each line; an edge with no
-    step of :attr:`OutlineConfig.min_step` there starts on the line (the board ends).
-    ``run`` (the path run at the plane's centre) is the answer when the two cross.
+    ``run`` is the row's run of path-like pixels around the near plane's centre (the score
+    is the better guide where the board ends missed the edges); the steps are searched
+    within 15 % of its width (plus 5 px) of each end.  An end with no step of
+    :attr:`OutlineConfig.min_step` there stays where the run ends.
     """
     w = left_row.size
-    xl, xr = float(_edge_x(near.left, y0)), float(_edge_x(near.right, y0))
-    reach = 0.15 * max(xr - xl, 1.0) + 5.0
+    reach = 0.15 * max(run[1] - run[0], 1.0) + 5.0
     edges = []
-    for resp, x, shift in ((left_row, xl, -0.5), (right_row, xr, 0.5)):
+    for resp, x, shift in ((left_row, run[0], -0.5), (right_row, run[1], 0.5)):
         a = int(np.clip(math.floor(x - reach), 0, w - 1))
         b = int(np.clip(math.ceil(x + reach), a + 1, w))
         seg = resp[a:b]
@@ -363,6 +369,24 @@ def _start_edges(left_row: np.ndarray, right_row: np.ndarray, run: tuple[float, 
     if edges[1] - edges[0] < 2.0:
         return run
     return edges[0], edges[1]
+
+
+def _start_drift(score: np.ndarray, near: EdgePlane, y0: int, run: tuple[float, float],
+                 rows_up: int = 16) -> tuple[float, float]:
+    """Per-row drift of the two edges at the start, from the path runs ``rows_up`` rows up.
+
+    Falls back to the near plane's edge lines when that run is missing or implausible
+    (narrower than a third, or wider than the start run).
+    """
+    dl = float(_edge_x(near.left, y0 - 1) - _edge_x(near.left, y0))
+    dr = float(_edge_x(near.right, y0 - 1) - _edge_x(near.right, y0))
+    y1 = y0 - rows_up
+    if y1 < 0:
+        return dl, dr
+    up = _start_interval(score, near, y1, x_centre=0.5 * (run[0] + run[1]))
+    if up is None or not (run[1] - run[0]) / 3.0 < up[1] - up[0] <= run[1] - run[0]:
+        return dl, dr
+    return (up[0] - run[0]) / rows_up, (up[1] - run[1]) / rows_up
 
 
 def track_outline(score: np.ndarray, near: EdgePlane, config: OutlineConfig | None = None
@@ -399,8 +423,7 @@ def track_outline(score: np.ndarray, near: EdgePlane, config: OutlineConfig | No
     cs = np.zeros((closed.shape[0], w + 1), np.float32)
     np.cumsum(closed, axis=1, dtype=np.float32, out=cs[:, 1:])
     lft, rgt = _start_edges(left_map[-1], right_map[-1], start, near, y0, cfg)
-    dl = float(_edge_x(near.left, y0 - 1) - _edge_x(near.left, y0))
-    dr = float(_edge_x(near.right, y0 - 1) - _edge_x(near.right, y0))
+    dl, dr = _start_drift(score, near, y0, (lft, rgt))
     rows, ls, rs, held = [], [], [], []
     # above ``top`` no pixel is path-like: a track reaching it has lost the path
     miss, end = 0, ('top' if top == 0 else 'lost')
