@@ -54,11 +54,13 @@ track) the dominant slope of ``core.slope`` stands.
 
 Measured (``python -m bendpath_ros.evaluation.bending_slope --frames 200 --seed S``, sign
 right on frames with abs. slope > 3 deg / flat frames kept flat, the same command's
-no-outline baseline in brackets): S = 7000: 0.936 (0.691) / 0.889 (0.889); 9000: 0.852
-(0.556) / 0.883 (0.817); 11000: 0.866 (0.625) / 0.870 (0.926); 13000: 0.842 (0.605) /
-0.828 (0.914).  Seeds 7000 and 9000 were used to develop the thresholds, 11000 and 13000
-only to measure.  Median abs. error on the sloped frames 1.5-1.8 deg (3.0-4.0 before).
-Where the outline decides it is right on 0.97-0.98 of the sloped frames; the remaining
+no-outline baseline in brackets): S = 7000: 0.918 (0.691) / 0.889 (0.889); 9000: 0.852
+(0.556) / 0.883 (0.817); 11000: 0.875 (0.625) / 0.889 (0.926); 13000: 0.842 (0.605) /
+0.879 (0.914); all 800 frames 0.872 (0.619) / 0.885 (0.885).  Seeds 7000 and 9000 were used
+to develop the thresholds, 11000 and 13000 only to measure.  Median abs. error on the
+sloped frames 1.4-1.9 deg (3.0-4.0 before).
+Where the outline decides (70-76 % of the sloped frames) it is right on 0.987-0.988 of
+them; the remaining
 errors are frames with a weak profile (bends turning the path out of the tracked window, a
 far section only a few rows high, ground coloured like the path) or without a near board
 plane.  Cost at 640x480: about 8 ms per plank frame (colour model on the halved image
@@ -103,49 +105,49 @@ class OutlineConfig:
 
     enabled: bool = param(True, 'estimate the slope from the path outline (width profile)')
     half_resolution: bool = param(True, 'learn and apply the path colour model on the image '
-                               'halved (about 4 ms less at 640x480)')
+                                   'halved (about 4 ms less at 640x480)')
     lightness_weight: float = param(0.5, 'weight of Lab lightness against the two chroma axes '
-                                 'in the path colour model', 0.0, 4.0)
+                                     'in the path colour model', 0.0, 4.0)
     gap_rows: int = param(9, 'vertical closing of the path score for the path-inside test '
-                       '(fills plank gaps up to this many rows)', 1, 63)
+                           '(fills plank gaps up to this many rows)', 1, 63)
     gate_d2: float = param(25.0, 'Mahalanobis distance squared to the path colour beyond '
-                        'which a pixel is not path', 1.0, 1000.0)
+                            'which a pixel is not path', 1.0, 1000.0)
     step_px: int = param(5, 'box width (pixels) on each side of an edge for the path/ground '
-                      'step', 1, 32)
+                          'step', 1, 32)
     min_step: float = param(1.0, 'smallest step (mean log-likelihood ratio inside minus '
-                         'outside) that is an edge', 0.0, 16.0)
+                             'outside) that is an edge', 0.0, 16.0)
     window_px: float = param(1.5, 'edge search half-window around the prediction, pixels',
-                          0.5, 50.0)
+                              0.5, 50.0)
     window_frac: float = param(0.02, 'plus this fraction of the predicted width', 0.0, 1.0)
     trend_gain: float = param(0.3, "weight of the newest row in the edges' per-row drift",
-                           0.0, 1.0)
+                               0.0, 1.0)
     max_miss_rows: int = param(4, 'rows without an edge (or path inside) that end the track',
-                            0, 100)
+                                0, 100)
     min_width_px: float = param(4.0, 'rows narrower than this are not used in the fit',
-                             1.0, 1000.0)
+                                 1.0, 1000.0)
     max_heading_rad: float = param(0.6, 'rows whose path heading (bend) exceeds this are not '
-                                'used in the fit', 0.0, 1.5)
+                                    'used in the fit', 0.0, 1.5)
     near_frac: float = param(0.4, 'lowest fraction of the rows from the first row to the near '
-                          'horizon taken as the near plane', 0.05, 0.9)
+                              'horizon taken as the near plane', 0.05, 0.9)
     break_grid: int = param(40, 'break rows tried by the hinge fit', 2, 400)
     min_far_rows: int = param(12, 'rows above the break a profile verdict needs', 1, 1000)
     min_gain: float = param(0.4, 'fraction of the straight-line residual the hinge must '
-                         'explain for a profile verdict', 0.0, 1.0)
+                             'explain for a profile verdict', 0.0, 1.0)
     short_far_rows: int = param(4, 'a far part this short decides when it departs by '
-                             'short_min_sigmas residual deviations', 1, 1000)
+                                 'short_min_sigmas residual deviations', 1, 1000)
     short_min_sigmas: float = param(40.0, 'departure of a short far part from the near line, '
-                                 'in residual standard deviations', 0.0, 1e6)
+                                     'in residual standard deviations', 0.0, 1e6)
     crest_min_width_px: float = param(12.0, 'a crest needs the path at least this wide where '
-                                   "it ends, pixels, and half the near plane's width there",
-                                   1.0, 10000.0)
+                                       "it ends, pixels, and half the near plane's width there",
+                                       1.0, 10000.0)
     crest_min_drop_frac: float = param(0.104, 'a crest ends at least this fraction of the '
-                                    'image height below the near horizon', 0.0, 1.0)
+                                        'image height below the near horizon', 0.0, 1.0)
     crest_straight_tol: float = param(0.3, "a crest's end deviates from the near centre "
-                                   'line by at most this fraction of the width', 0.0, 5.0)
+                                       'line by at most this fraction of the width', 0.0, 5.0)
     crest_above_max: float = param(0.15, 'largest fraction of path-like rows just above a '
-                                'crest', 0.0, 1.0)
+                                    'crest', 0.0, 1.0)
     max_rows: int = param(480, 'images taller than this are tracked at a reduced scale',
-                       32, 8192)
+                           32, 8192)
 
 
 @dataclass(frozen=True)

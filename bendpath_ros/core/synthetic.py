@@ -89,43 +89,43 @@ class SceneSpec:
     pitch_rad: float = param(0.10, 'Camera pitch, positive looks down.', -0.6, 0.8)
     roll_rad: float = param(0.0, 'Camera roll, positive turns the image clockwise.', -0.5, 0.5)
     yaw_rad: float = param(0.0, 'Camera yaw relative to the near path, positive right.',
-                        -0.5, 0.5)
+                            -0.5, 0.5)
     path_width_m: float = param(1.6, 'Width of the plank path.', 0.3, 6.0)
     plank_pitch_m: float = param(0.30, 'Distance between plank starts along the path.',
-                              0.05, 2.0)
+                                  0.05, 2.0)
     plank_gap_m: float = param(0.035, 'Dark gap between consecutive planks.', 0.0, 0.5)
     kerb_width_m: float = param(0.12, 'Longitudinal kerb boards on both edges (0 = none).',
-                             0.0, 1.0)
+                                 0.0, 1.0)
     plank_end_jitter_m: float = param(0.04, 'Random overhang of plank ends (when no kerb).',
-                                   0.0, 0.5)
+                                       0.0, 0.5)
     fence_offset_m: float = param(0.45, 'Lateral distance of the fences from the path edge.',
-                               0.0, 10.0)
+                                   0.0, 10.0)
     fence_height_m: float = param(1.0, 'Height of the top rail / rope above the ground.',
-                               0.2, 4.0)
+                                   0.2, 4.0)
     post_spacing_m: float = param(2.0, 'Distance between fence posts along the fence.',
-                               0.2, 20.0)
+                                   0.2, 20.0)
     post_width_m: float = param(0.10, 'Width of a fence post.', 0.01, 1.0)
     fence_style: str = param('rails', "'rails' (wooden boards), 'rope' (sagging ropes) or "
-                          "'none' (no fences).")
+                              "'none' (no fences).")
     slope_rad: float = param(0.0, 'Gradient of the section ahead, positive uphill.', -0.4, 0.4)
     slope_start_m: float = param(8.0, 'Forward distance (world Z) where the slope starts.',
-                              0.0, 1000.0)
+                                  0.0, 1000.0)
     bend_curvature: float = param(0.0, 'Curvature of the bend, 1/m, positive bends left.',
-                               -0.5, 0.5)
+                                   -0.5, 0.5)
     bend_start_m: float = param(6.0, 'Forward distance where the bend starts.', 0.0, 1000.0)
     lookahead_m: float = param(40.0, 'A slope starting beyond this distance is not "ahead".',
-                            1.0, 1000.0)
+                                1.0, 1000.0)
     travel_m: float = param(0.0, 'Distance already driven (scrolls planks, posts, texture).',
-                         -1e6, 1e6)
+                             -1e6, 1e6)
     seed: int = param(0, 'Appearance seed: colours, textures, lighting.', 0, 2**31 - 1)
     frame_index: int = param(0, 'Frame number (sensor noise of a sequence).', 0, 2**31 - 1)
     noise_sigma: float = param(3.0, 'Sensor noise standard deviation, grey levels.', 0.0, 50.0)
     shadows: bool = param(True, 'Soft canopy shadows on the ground.')
     canopy_cover: float = param(0.0, 'Fraction of an overhead leaf canopy that is leaves '
-                             '(0 = open sky); canopy is label 5 like the sky.', 0.0, 1.0)
+                                 '(0 = open sky); canopy is label 5 like the sky.', 0.0, 1.0)
     canopy_height_m: float = param(5.0, 'Height of the canopy above the near ground.', 2.0, 50.0)
     canopy_far_m: float = param(30.0, 'The canopy covers forward distances below this.',
-                             1.0, 1000.0)
+                                 1.0, 1000.0)
     name: str = param('', 'Free-form tag (e.g. the sequence phase).')
 
     def __post_init__(self):
