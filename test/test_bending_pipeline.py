@@ -29,17 +29,17 @@ def results(scenes):
 
 
 def test_slope_sign_and_motion_on_up_down_flat_scenes(scenes, results):
-    # Stated bound: per class (up / flat / down) at least 3 of the 4 seeds get the Table 3
-    # motion right, and no frame gets the opposite sign (up -> brake, down -> accelerate).
+    # Stated bound: every seed of every class (up / flat / down) gets the Table 3 motion
+    # right, decided by the path outline (core.path_outline), with the magnitude within
+    # 4 deg (median within 1.5 deg).
     expected = {-10.0: 'brake', 0.0: 'maintain', 10.0: 'accelerate'}
-    opposite = {-10.0: 'accelerate', 10.0: 'brake', 0.0: None}
     for sd in SLOPES_DEG:
         got = [results[(seed, sd)].motion for seed in SEEDS]
-        assert sum(m == expected[sd] for m in got) >= 3, (sd, got)
-        assert opposite[sd] not in got, (sd, got)
-    err = [abs(np.rad2deg(r.slope_rad) - sd) for (_, sd), r in results.items()
-           if r.motion == expected[sd] and sd != 0.0]
-    assert np.median(err) < 3.0 and max(err) < 10.0, err    # magnitude roughly right
+        assert got == [expected[sd]] * len(SEEDS), (sd, got)
+    kinds = {r.details['outline_slope'].kind for r in results.values()}
+    assert kinds <= {'profile', 'crest'}, kinds
+    err = [abs(np.rad2deg(r.slope_rad) - sd) for (_, sd), r in results.items()]
+    assert np.median(err) < 1.5 and max(err) < 4.0, err
 
 
 def test_path_iou_on_generated_scenes_above_bound(scenes, results):
