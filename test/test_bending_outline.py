@@ -206,3 +206,12 @@ def test_the_track_starts_on_the_path_when_the_board_lines_are_too_narrow():
     assert near_rows.sum() > 100
     assert np.median(np.abs(track.left[near_rows] - want_l)) < 1.5
     assert np.median(np.abs(track.right[near_rows] - want_r)) < 1.5
+
+
+def test_slope_source_names_the_deciding_stage():
+    from bendpath_ros.core.pipeline import slope_source, understand
+    from bendpath_ros.core.synthetic import SceneSpec, render_scene
+    up = render_scene(SceneSpec(slope_rad=math.radians(8.0), slope_start_m=7.0, seed=0))
+    assert slope_source(understand(up.image, 'bending')) == 'outline profile'
+    assert slope_source(understand(up.image, 'auto')) == 'outline profile'   # auto reads it
+    assert slope_source(understand(np.full((120, 160), 128, np.uint8), 'bending')) == 'none'

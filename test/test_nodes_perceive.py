@@ -217,6 +217,7 @@ def test_weak_evidence_warns(rig):
     level, message, values = rig.wait_status(
         lambda lvl, m, v: m.startswith('evidence too weak'), 'weak evidence WARN')
     assert level == 1 and float(values['evidence']) < 0.3
+    assert values['slope_source'] == 'none'
 
 
 def test_compressed_input_is_processed(rig):

@@ -390,6 +390,31 @@ def _empty_result(method: str, shape: tuple[int, int], timer: _Timer, reason: st
                               timings_ms=dict(timer.ms), details={'reason': reason})
 
 
+def slope_source(result: SceneUnderstanding) -> str:
+    """Name the stage that decided a frame's dominant slope (for diagnostics and reports).
+
+    ``'outline profile'`` / ``'outline crest'`` (core.path_outline decided), ``'board
+    width far'`` / ``'board width crest'`` (core.slope's texture gradient), ``'vanishing
+    points'`` (the Eq. 32 candidates), ``'horizontal (weak outline)'`` (an outline too weak
+    to decide and no board-width verdict) or ``'none'`` (no slope).  For ``auto`` the
+    bending method's details are read.
+    """
+    details = result.details or {}
+    if 'weights' in details:                    # auto: the bending method's details
+        details = details.get('bending') or {}
+    if result.slope_rad is None:
+        return 'none'
+    outline = details.get('outline_slope')
+    if outline_decides(outline):
+        return f'outline {outline.kind}'
+    board = details.get('board_width_slope')
+    if board is not None and board.kind in ('far', 'crest'):
+        return f'board width {board.kind}'
+    if outline is not None and outline.profile is not None:
+        return 'horizontal (weak outline)'
+    return 'vanishing points'
+
+
 def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnderstanding:
     """Run the bending method of the paper (Sec. 3); see :func:`understand`."""
     timer = _Timer()

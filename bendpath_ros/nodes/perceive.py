@@ -33,6 +33,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_
 from sensor_msgs.msg import CompressedImage, Image
 from visualization_msgs.msg import MarkerArray
 
+from bendpath_ros.core.pipeline import slope_source
 from bendpath_ros.core.session import PerceptionSession, SessionConfig
 from bendpath_ros.messages.image_codec import (
     ImageDecodeError,
@@ -121,6 +122,7 @@ class _Stats:
         self.window_processed = 0
         self.last_confidence = math.nan
         self.last_slope = math.nan
+        self.last_slope_source = 'none'
         self.last_problem = ''
         # Frames the camera published that never reached the callback (the reader's
         # history was overwritten while the node was busy, or lost in transport), from
@@ -257,6 +259,7 @@ class PerceiveNode(Node):
             self.stats.frame_ms.append(frame_ms)
             self.stats.last_confidence = result.confidence
             self.stats.last_slope = result.slope_rad
+            self.stats.last_slope_source = slope_source(result.scene)
 
     # -- diagnostics ------------------------------------------------------------------
     def _diagnose(self) -> None:
@@ -280,6 +283,7 @@ class PerceiveNode(Node):
                 'frames_malformed': str(s.malformed),
                 'frames_failed': str(s.errors),
                 'evidence': f'{s.last_confidence:.3f}', 'slope_rad': f'{s.last_slope:.4f}',
+                'slope_source': s.last_slope_source,
                 'method': self._params.configs['session'].method,
                 'last_problem': s.last_problem,
             }
