@@ -295,6 +295,8 @@
     #     min_far_rows: 12
     #     # fraction of the straight-line residual the hinge must explain for a profile verdict [0.0, 1.0]
     #     min_gain: 0.4
+    #     # G reported for a rise whose far width line does not narrow (vanishing row out of reach), rad [0.0, 1.0]
+    #     steep_rise_rad: 0.17453292519943295
     #     # a far part this short decides when it departs by short_min_sigmas residual deviations [1, 1000]
     #     short_far_rows: 4
     #     # departure of a short far part from the near line, in residual standard deviations [0.0, 1000000.0]

@@ -133,6 +133,9 @@ class OutlineConfig:
     min_far_rows: int = param(12, 'rows above the break a profile verdict needs', 1, 1000)
     min_gain: float = param(0.4, 'fraction of the straight-line residual the hinge must '
                              'explain for a profile verdict', 0.0, 1.0)
+    steep_rise_rad: float = param(float(np.deg2rad(10.0)), 'G reported for a rise whose far '
+                                  'width line does not narrow (vanishing row out of reach), '
+                                  'rad', 0.0, 1.0)
     short_far_rows: int = param(4, 'a far part this short decides when it departs by '
                                  'short_min_sigmas residual deviations', 1, 1000)
     short_min_sigmas: float = param(40.0, 'departure of a short far part from the near line, '
@@ -585,16 +588,17 @@ def fit_width_profile(track: PathTrack, vp: np.ndarray, vp2: np.ndarray, f: floa
     far_row = -a2 / b2 if abs(b2) > 1e-12 else -math.inf
     # The hinge's sign is the slope's: a far part wider than the near line predicts rises.
     # A far line that does not narrow upwards (b2 <= 0) has its vanishing row out of reach:
-    # over at least min_far_rows rows that is a steep rise (the cap); a shorter one gives
-    # no slope (a track that ran into rails or background at a down-slope's end looks the
-    # same), as does a vanishing row that disagrees with the hinge.  Measured on
-    # random_spec(7000.. / 9000.. / 11000.. / 13000..): against the cap from
-    # short_far_rows on, opposite-sign verdicts 12 instead of 14, flat frames kept flat
-    # +0.07 summed over the four banks, sign right -0.035 summed.
+    # over at least min_far_rows rows that is a steep rise, reported as steep_rise_rad (the
+    # profile cannot measure it; kept moderate so the node's smoothing does not carry a
+    # false one far); a shorter one gives no slope (a track that ran into rails or
+    # background at a down-slope's end looks the same), as does a vanishing row that
+    # disagrees with the hinge.  Measured on random_spec(7000.. / 9000.. / 11000.. /
+    # 13000..): against the rise from short_far_rows on, opposite-sign verdicts 12 instead
+    # of 14, flat frames kept flat +0.07 summed over the four banks, sign right -0.035.
     cap = float(max_abs_slope_rad)
     g = 0.0
     if b2 <= 0 and hinge > 0 and far_rows >= cfg.min_far_rows:
-        g = cap
+        g = min(cap, cfg.steep_rise_rad)
     if np.isfinite(near_row) and np.isfinite(far_row) and b2 > 0:
         g_rows = _g_between_rows(near_row, far_row, float(vp[0]), f, c)
         if g_rows * hinge > 0:
@@ -668,6 +672,31 @@ def _continuation_path_like(track: PathTrack, score: np.ndarray, near_top: float
     return float(np.mean(means > 0))
 
 
+def _wide_path_above_end(track: PathTrack, score: np.ndarray) -> float:
+    """Fraction of the box above the track's end covered by path-like regions as wide as it.
+
+    Rows 2-12 above the last row, from half a width left of its left edge to half a width
+    right of its right edge; the path-like pixels are opened with a disc of 0.3 of the end
+    width (3-15 px) so thin structures (fence rails converging over a crest) drop out and
+    a path that bends on (as wide as before) stays.
+    """
+    h, w = score.shape
+    y_end = int(track.rows[-1])
+    width = float(track.right[-1] - track.left[-1])
+    r0, r1 = max(y_end - 12, 0), max(y_end - 2, 0)
+    c0 = int(np.clip(track.left[-1] - 0.5 * width, 0, w))
+    c1 = int(np.clip(track.right[-1] + 0.5 * width + 1, 0, w))
+    if r1 <= r0 or c1 <= c0:
+        return 0.0
+    pad = 8
+    box = (score[max(r0 - pad, 0):min(r1 + pad, h), c0:c1] > 0).astype(np.uint8)
+    k = int(np.clip(0.3 * width, 3, 15))
+    opened = cv2.morphologyEx(box, cv2.MORPH_OPEN,
+                              cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    off = r0 - max(r0 - pad, 0)
+    return float(opened[off:off + (r1 - r0)].mean())
+
+
 def crest_end(track: PathTrack, profile: WidthProfile, score: np.ndarray, vp: np.ndarray,
               f: float, c: np.ndarray, config: OutlineConfig | None = None,
               dead_band_rad: float = float(np.deg2rad(2.0))) -> float | None:
@@ -685,7 +714,8 @@ def crest_end(track: PathTrack, profile: WidthProfile, score: np.ndarray, vp: np
             or track.left[-1] <= 2 or track.right[-1] >= w - 3
             or not _straight_end(track, near_top, cfg.crest_straight_tol)
             or _continuation_path_like(track, score, near_top, profile.near_row)
-            > cfg.crest_above_max):
+            > cfg.crest_above_max
+            or _wide_path_above_end(track, score) > cfg.crest_above_max):
         return None
     depression = _g_between_rows(profile.near_row, y_end, float(vp[0]), f, c)
     g_far = profile.slope_rad if profile_is_clear(profile, cfg) else 0.0
