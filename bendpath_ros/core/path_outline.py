@@ -55,11 +55,11 @@ track) the dominant slope of ``core.slope`` stands.
 Measured (``python -m bendpath_ros.evaluation.bending_slope --frames 200 --seed S``, sign
 right on frames with abs. slope > 3 deg / flat frames kept flat, the same command's
 no-outline baseline in brackets): S = 7000: 0.918 (0.691) / 0.889 (0.889); 9000: 0.852
-(0.556) / 0.883 (0.817); 11000: 0.875 (0.625) / 0.889 (0.926); 13000: 0.842 (0.605) /
-0.879 (0.914); all 800 frames 0.872 (0.619) / 0.885 (0.885).  Seeds 7000 and 9000 were used
+(0.556) / 0.883 (0.817); 11000: 0.875 (0.625) / 0.907 (0.926); 13000: 0.842 (0.605) /
+0.879 (0.914); all 800 frames 0.872 (0.619) / 0.889 (0.885).  Seeds 7000 and 9000 were used
 to develop the thresholds, 11000 and 13000 only to measure.  Median abs. error on the
 sloped frames 1.4-1.9 deg (3.0-4.0 before).
-Where the outline decides (70-76 % of the sloped frames) it is right on 0.987-0.988 of
+Where the outline decides (69-77 % of the sloped frames) it is right on 0.987-1.000 of
 them; the remaining
 errors are frames with a weak profile (bends turning the path out of the tracked window, a
 far section only a few rows high, ground coloured like the path) or without a near board
