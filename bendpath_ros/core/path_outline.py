@@ -66,7 +66,7 @@ far section only a few rows high, ground coloured like the path) or without a ne
 plane.  Cost at 640x480: about 8 ms per plank frame (colour model on the halved image
 3 ms, the track 4 ms), minus the 6 ms full-resolution line detection of the board-width
 stage where the outline decides (``python -m bendpath_ros.evaluation.bending_timing``:
-``bending`` 31.5 -> 36.8 ms median).  Tried and not kept (same command, same seeds): the
+``bending`` 31.5 -> 38.2 ms median).  Tried and not kept (same command, same seeds): the
 colour model at full resolution (no better, 4 ms slower), a vertical closing of the score
 for the edge steps (flat frames kept flat -0.05 to -0.13), a crest test that rejects path
 pixels beside the end (bends; it also rejected true crests next to fence rails: sign right
