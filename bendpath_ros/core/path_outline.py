@@ -87,6 +87,7 @@ from bendpath_ros.core.slope import (
     DominantSlope,
     EdgePlane,
     SlopeConfig,
+    _edge_x,
     _rays,
     motion_for_slope,
     robot_plane_normal,
@@ -217,10 +218,6 @@ class OutlineSlope:
     track: PathTrack | None = None
     profile: WidthProfile | None = None
     reason: str = ''
-
-
-def _edge_x(line: np.ndarray, y: np.ndarray | float) -> np.ndarray:
-    return -(line[1] * np.asarray(y, dtype=np.float64) + line[2]) / line[0]
 
 
 def _gaussian(x: np.ndarray, cap: int = 4000) -> tuple[np.ndarray, np.ndarray, float]:
