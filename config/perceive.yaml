@@ -283,6 +283,26 @@
     #     trend_gain: 0.3
     #     # rows without an edge (or path inside) that end the track [0, 100]
     #     max_miss_rows: 4
+    #     # edge tracker: 'steps' (row by row, follows bends), 'dp' (dynamic programming along the vanishing lines, carries through occlusions) or 'both' (both verdicts combined, outline_slope)
+    #     track_mode: 'both'
+    #     # dp: rows with path inside but no edge step on either side that end the track [0, 100]
+    #     max_blind_rows: 12
+    #     # dp: largest offset of an edge from its guide line, fraction of the image width [0.01, 1.0]
+    #     dp_reach_frac: 0.3
+    #     # dp: largest change of the offset per row, pixels [1, 32]
+    #     dp_max_step: 4
+    #     # dp: cost of one pixel of offset change, in step-response units [0.0, 100.0]
+    #     dp_cost: 3.0
+    #     # dp: step responses are capped at this (one strong structure does not outweigh many rows of edge) [0.1, 16.0]
+    #     dp_cap: 6.0
+    #     # both: rows beyond a crest from which the other tracker's measured edges count against it [0, 100]
+    #     veto_rows: 6
+    #     # both: this many measured rows of the other tracker beyond a crest veto it (a bend it followed, not a crest) [1, 10000]
+    #     veto_min: 5
+    #     # without a board plane or an outline from it, seed the outline from the colour in front of the camera (seed_plane); only a clear verdict is used
+    #     seed_fallback: true
+    #     # seed_plane: Mahalanobis distance squared to the seed colour within which a pixel is path [1.0, 1000.0]
+    #     seed_gate_d2: 16.0
     #     # rows narrower than this are not used in the fit [1.0, 1000.0]
     #     min_width_px: 4.0
     #     # rows whose path heading (bend) exceeds this are not used in the fit [0.0, 1.5]
@@ -295,8 +315,8 @@
     #     min_far_rows: 12
     #     # fraction of the straight-line residual the hinge must explain for a profile verdict [0.0, 1.0]
     #     min_gain: 0.4
-    #     # G reported for a rise whose far width line does not narrow (vanishing row out of reach), rad [0.0, 1.0]
-    #     steep_rise_rad: 0.17453292519943295
+    #     # G reported for a rise whose far width line does not narrow (vanishing row out of reach), rad; 0 = no verdict [0.0, 1.0]
+    #     steep_rise_rad: 0.0
     #     # a far part this short decides when it departs by short_min_sigmas residual deviations [1, 1000]
     #     short_far_rows: 4
     #     # departure of a short far part from the near line, in residual standard deviations [0.0, 1000000.0]

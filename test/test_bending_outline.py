@@ -3,25 +3,35 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import cv2
 import numpy as np
 import pytest
 
 from bendpath_ros.core.path_outline import (
+    TRACK_MODES,
     OutlineConfig,
     OutlineSlope,
     PathTrack,
     WidthProfile,
+    _crest_vetoed,
     _g_between_rows,
     _hinge_fit,
     choose_slope,
     fit_width_profile,
     outline_slope,
     path_score,
+    seed_plane,
     track_outline,
 )
-from bendpath_ros.core.slope import DominantSlope, EdgePlane, SlopeCandidates, SlopeConfig
+from bendpath_ros.core.slope import (
+    DominantSlope,
+    EdgePlane,
+    SlopeCandidates,
+    SlopeConfig,
+    _edge_x,
+)
 
 W, H = 640, 480
 CX, CY = (W - 1) / 2.0, (H - 1) / 2.0
@@ -100,7 +110,8 @@ def test_a_path_ending_wide_below_its_horizon_is_a_crest():
     out = outline_slope(img, near, VP2)
     assert out.kind == 'crest'
     depression = _g_between_rows(Y_HORIZON, 280.0, CX, F, np.array([CX, CY]))
-    assert out.slope_rad <= depression + 1e-9 < 0            # at least the sight line
+    # at least the sight line to the crest (its row measured to a pixel)
+    assert out.slope_rad <= depression + math.radians(0.3) and depression < 0
 
 
 def test_a_path_ending_near_its_horizon_is_no_crest():
@@ -215,3 +226,104 @@ def test_slope_source_names_the_deciding_stage():
     assert slope_source(understand(up.image, 'bending')) == 'outline profile'
     assert slope_source(understand(up.image, 'auto')) == 'outline profile'   # auto reads it
     assert slope_source(understand(np.full((120, 160), 128, np.uint8), 'bending')) == 'none'
+
+
+def _trapezoid_score(y_vp=Y_HORIZON, half_bottom=HALF_BOTTOM, top=None, inside=4.0):
+    """Return a clean path score: ``inside`` on a straight path meeting at (CX, y_vp), -4 off."""
+    rows = np.arange(H, dtype=float)[:, None]
+    cols = np.arange(W, dtype=float)[None, :]
+    left, right = _edges(rows, y_vp, H - 1.0, half_bottom)
+    on = (cols >= left) & (cols <= right) & (rows > (y_vp + 2 if top is None else top))
+    return np.where(on, inside, -4.0).astype(np.float32)
+
+
+def _near_plane():
+    return _draw()[1]
+
+
+def test_dp_track_carries_through_a_band_that_hides_both_edges():
+    # a path-coloured rope across the whole image for 8 rows: no edge step on either side;
+    # the row-by-row tracker ends after max_miss_rows, the DP tracker goes on beyond it
+    score = _trapezoid_score()
+    score[340:348] = 4.0
+    near = _near_plane()
+    steps = track_outline(score, near, OutlineConfig(track_mode='steps'))
+    dp = track_outline(score, near, OutlineConfig(track_mode='dp'))
+    assert steps.rows.min() >= 340
+    assert dp.rows.min() < 250
+    rows = dp.rows.astype(float)
+    want_l, want_r = _edges(rows, Y_HORIZON, H - 1.0, HALF_BOTTOM)
+    meas = ~dp.held
+    assert np.median(np.abs(dp.left[meas] - want_l[meas])) < 1.0
+    assert np.median(np.abs(dp.right[meas] - want_r[meas])) < 1.0
+
+
+def test_dp_track_is_not_pulled_away_by_a_rail_touching_the_edge():
+    # a diagonal rail, more path-like than the path itself, starts on the right edge at row
+    # 360 and runs outwards upwards to row 250: its step is the stronger one on each of those
+    # rows, but the whole-column optimum of the DP stays on the path edge (which goes on
+    # above the rail); the row-by-row tracker follows the rail and then loses the path
+    score = _trapezoid_score(inside=1.5)
+    rows = np.arange(H)
+    _, right = _edges(rows.astype(float), Y_HORIZON, H - 1.0, HALF_BOTTOM)
+    for y in range(250, 360):
+        x0 = int(right[360] + 0.8 * (360 - y))
+        score[y, max(x0 - 3, 0):min(x0 + 3, W)] = 4.0
+
+    def max_error(mode):
+        track = track_outline(score, _near_plane(), OutlineConfig(track_mode=mode))
+        sel = (track.rows < 350) & (track.rows > 260) & ~track.held
+        assert sel.sum() > 20
+        return np.max(np.abs(track.right[sel] - right[track.rows[sel]]))
+    assert max_error('dp') < 2.0
+    assert max_error('steps') > 20.0
+
+
+def test_both_trackers_agree_on_the_constructed_planes():
+    img, near = _draw(y_break=300.0, y_psi=160.0)
+    want = _g_between_rows(Y_HORIZON, 160.0, CX, F, np.array([CX, CY]))
+    for mode in TRACK_MODES:
+        out = outline_slope(img, near, VP2, OutlineConfig(track_mode=mode))
+        assert out.slope_rad == pytest.approx(want, abs=math.radians(0.6)), mode
+    with pytest.raises(ValueError):
+        OutlineConfig(track_mode='zigzag')
+
+
+def test_a_crest_is_vetoed_when_the_other_track_goes_on_beyond_it():
+    cfg = OutlineConfig()
+    short = PathTrack(np.arange(470, 300, -1), np.zeros(170), np.full(170, 50.0),
+                      np.zeros(170, bool), 'lost')
+    long = PathTrack(np.arange(470, 200, -1), np.zeros(270), np.full(270, 50.0),
+                     np.zeros(270, bool), 'lost')
+    crest = OutlineSlope(-0.1, 'crest', 50.0, short, _profile(gain=0.0))
+    other = OutlineSlope(0.0, 'profile', 50.0, long, _profile(far_rows=2))
+    vetoed = _crest_vetoed(crest, other, cfg)
+    assert vetoed.kind == 'profile' and vetoed.slope_rad == 0.0
+    assert _crest_vetoed(crest, replace(other, track=short), cfg).kind == 'crest'
+    held = replace(long, held=long.rows < 300)          # beyond the crest only held rows
+    assert _crest_vetoed(crest, replace(other, track=held), cfg).kind == 'crest'
+
+
+def test_seed_plane_finds_the_path_in_front_of_the_camera():
+    img, _ = _draw()
+    plane = seed_plane(img)
+    assert plane is not None
+    vp = plane.vp / plane.vp[2]
+    assert vp[0] == pytest.approx(CX, abs=3.0) and vp[1] == pytest.approx(Y_HORIZON, abs=6.0)
+    y = np.array([plane.y_range[1]])
+    want_l, want_r = _edges(y, Y_HORIZON, H - 1.0, HALF_BOTTOM)
+    assert float(_edge_x(plane.left, y)[0]) == pytest.approx(want_l[0], abs=2.0)
+    assert float(_edge_x(plane.right, y)[0]) == pytest.approx(want_r[0], abs=2.0)
+    # and the outline seeded from it measures the constructed slope
+    img, _ = _draw(y_break=300.0, y_psi=160.0)
+    out = outline_slope(img, seed_plane(img), VP2)
+    want = _g_between_rows(Y_HORIZON, 160.0, CX, F, np.array([CX, CY]))
+    assert out.slope_rad == pytest.approx(want, abs=math.radians(0.8))
+
+
+def test_seed_plane_needs_a_converging_path():
+    assert seed_plane(np.full((H, W, 3), 90, np.uint8)) is None        # no edges at all
+    band = np.full((H, W, 3), (40, 120, 60), np.uint8)
+    band[:, 200:440] = (60, 100, 150)                                   # parallel edges
+    assert seed_plane(band) is None
+    assert seed_plane(np.zeros((20, 20, 3), np.uint8)) is None          # too small

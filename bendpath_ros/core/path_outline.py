@@ -77,7 +77,7 @@ pixels beside the end (bends; it also rejected true crests next to fence rails: 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -95,9 +95,11 @@ from bendpath_ros.core.slope import (
 
 __all__ = ['OutlineConfig', 'PathTrack', 'WidthProfile', 'OutlineSlope', 'path_score',
            'profile_is_clear', 'outline_decides',
-           'track_outline', 'fit_width_profile', 'crest_end', 'outline_slope', 'choose_slope']
+           'track_outline', 'fit_width_profile', 'crest_end', 'outline_slope', 'choose_slope',
+           'seed_plane']
 
 _SCORE_CLIP = 8.0
+TRACK_MODES = ('steps', 'dp', 'both')
 
 
 @dataclass(frozen=True)
@@ -124,6 +126,28 @@ class OutlineConfig:
                                0.0, 1.0)
     max_miss_rows: int = param(4, 'rows without an edge (or path inside) that end the track',
                                 0, 100)
+    track_mode: str = param('both', "edge tracker: 'steps' (row by row, follows bends), 'dp' "
+                             "(dynamic programming along the vanishing lines, carries through "
+                             "occlusions) or 'both' (both verdicts combined, "
+                             'outline_slope)')
+    max_blind_rows: int = param(12, 'dp: rows with path inside but no edge step on either '
+                                 'side that end the track', 0, 100)
+    dp_reach_frac: float = param(0.3, 'dp: largest offset of an edge from its guide line, '
+                                  'fraction of the image width', 0.01, 1.0)
+    dp_max_step: int = param(4, 'dp: largest change of the offset per row, pixels', 1, 32)
+    dp_cost: float = param(3.0, 'dp: cost of one pixel of offset change, in step-response '
+                           'units', 0.0, 100.0)
+    dp_cap: float = param(6.0, 'dp: step responses are capped at this (one strong structure '
+                          'does not outweigh many rows of edge)', 0.1, 16.0)
+    veto_rows: int = param(6, "both: rows beyond a crest from which the other tracker's "
+                           'measured edges count against it', 0, 100)
+    veto_min: int = param(5, 'both: this many measured rows of the other tracker beyond a '
+                          'crest veto it (a bend it followed, not a crest)', 1, 10000)
+    seed_fallback: bool = param(True, 'without a board plane or an outline from it, seed the '
+                                'outline from the colour in front of the camera (seed_plane); '
+                                'only a clear verdict is used')
+    seed_gate_d2: float = param(16.0, 'seed_plane: Mahalanobis distance squared to the seed '
+                                 'colour within which a pixel is path', 1.0, 1000.0)
     min_width_px: float = param(4.0, 'rows narrower than this are not used in the fit',
                                  1.0, 1000.0)
     max_heading_rad: float = param(0.6, 'rows whose path heading (bend) exceeds this are not '
@@ -134,9 +158,9 @@ class OutlineConfig:
     min_far_rows: int = param(12, 'rows above the break a profile verdict needs', 1, 1000)
     min_gain: float = param(0.4, 'fraction of the straight-line residual the hinge must '
                              'explain for a profile verdict', 0.0, 1.0)
-    steep_rise_rad: float = param(float(np.deg2rad(10.0)), 'G reported for a rise whose far '
-                                  'width line does not narrow (vanishing row out of reach), '
-                                  'rad', 0.0, 1.0)
+    steep_rise_rad: float = param(0.0, 'G reported for a rise whose far width line does not '
+                                  'narrow (vanishing row out of reach), rad; 0 = no verdict',
+                                  0.0, 1.0)
     short_far_rows: int = param(4, 'a far part this short decides when it departs by '
                                  'short_min_sigmas residual deviations', 1, 1000)
     short_min_sigmas: float = param(40.0, 'departure of a short far part from the near line, '
@@ -152,6 +176,11 @@ class OutlineConfig:
                                     'crest', 0.0, 1.0)
     max_rows: int = param(480, 'images taller than this are tracked at a reduced scale',
                            32, 8192)
+
+    def __post_init__(self):
+        if self.track_mode not in TRACK_MODES:
+            raise ValueError(f'OutlineConfig.track_mode={self.track_mode!r} is not one of '
+                             f'{TRACK_MODES}')
 
 
 @dataclass(frozen=True)
@@ -220,6 +249,22 @@ class OutlineSlope:
     reason: str = ''
 
 
+def _bgr8(image: np.ndarray) -> np.ndarray:
+    """``image`` as 3-channel uint8 (grey expanded; other depths, bool included, rescaled)."""
+    img = np.asarray(image)
+    if img.dtype != np.uint8:
+        img = img.astype(np.float32)
+        img = cv2.convertScaleAbs(img, alpha=255.0 / max(float(np.nanmax(img)), 1e-6)
+                                  if img.size and np.isfinite(img).any() else 1.0)
+    if img.ndim == 2:
+        img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+    elif img.ndim == 3 and img.shape[2] == 1:
+        img = cv2.cvtColor(img[..., 0], cv2.COLOR_GRAY2BGR)
+    elif img.ndim == 3 and img.shape[2] == 4:
+        img = cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
+    return img
+
+
 def _gaussian(x: np.ndarray, cap: int = 4000) -> tuple[np.ndarray, np.ndarray, float]:
     x = x[::max(1, x.shape[0] // cap)]
     mu = x.mean(axis=0)
@@ -246,11 +291,7 @@ def path_score(image: np.ndarray, near: EdgePlane, config: OutlineConfig | None 
     sample has fewer than 20 pixels.
     """
     cfg = config or OutlineConfig()
-    img = np.asarray(image)
-    if img.ndim == 2:
-        img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
-    if img.dtype != np.uint8:
-        img = cv2.convertScaleAbs(img, alpha=255.0 / max(float(img.max()), 1.0))
+    img = _bgr8(image)
     h, w = img.shape[:2]
     # Rows the track can reach: from a third of the height above the near horizon down.
     top = 0
@@ -426,6 +467,8 @@ def track_outline(score: np.ndarray, near: EdgePlane, config: OutlineConfig | No
     np.cumsum(closed, axis=1, dtype=np.float32, out=cs[:, 1:])
     lft, rgt = _start_edges(left_map[-1], right_map[-1], start, near, y0, cfg)
     dl, dr = _start_drift(score, near, y0, (lft, rgt))
+    if cfg.track_mode == 'dp':
+        return _track_dp(left_map, right_map, cs, top, y0, lft, rgt, near, cfg)
     rows, ls, rs, held = [], [], [], []
     # above ``top`` no pixel is path-like: a track reaching it has lost the path
     miss, end = 0, ('top' if top == 0 else 'lost')
@@ -479,6 +522,119 @@ def track_outline(score: np.ndarray, near: EdgePlane, config: OutlineConfig | No
         lft, rgt = nl, nr
     return PathTrack(np.asarray(rows, np.int64), np.asarray(ls, float), np.asarray(rs, float),
                      np.asarray(held, bool), end)
+
+
+def _guide(x0: float, y0: int, rows: np.ndarray, vp: np.ndarray) -> np.ndarray:
+    """Columns of the line from ``(x0, y0)`` to the vanishing point on ``rows`` (flat above it)."""
+    if abs(vp[2]) < 1e-12:
+        return np.full(rows.size, x0)
+    xv, yv = vp[0] / vp[2], vp[1] / vp[2]
+    if y0 - yv < 1.0:
+        return np.full(rows.size, x0)
+    t = np.clip((y0 - rows) / (y0 - yv), 0.0, 1.0)
+    return x0 + (xv - x0) * t
+
+
+def _dp_edge(resp: np.ndarray, guide: np.ndarray, reach: int, max_step: int, cost: float,
+             cap: float) -> np.ndarray:
+    """Best edge offsets from ``guide`` per row: max of summed response - cost * |jumps|.
+
+    ``resp`` rows are the track rows (nearest first); the path starts on the guide
+    (offset 0) and moves at most ``max_step`` pixels of offset per row.  Dynamic
+    programming over the offsets ``-reach..reach`` (a few array operations per row).
+    """
+    n_rows, w = resp.shape
+    offs = np.arange(-reach, reach + 1)
+    cols = np.rint(guide[:, None] + offs[None, :]).astype(np.int64)
+    inside = (cols >= 0) & (cols < w)
+    ev = np.where(inside, np.minimum(resp[np.arange(n_rows)[:, None], np.clip(cols, 0, w - 1)],
+                                     cap), 0.0)
+    n = offs.size
+    score = np.full(n, -np.inf)
+    score[reach] = ev[0, reach]
+    back = np.zeros((n_rows, n), np.int16)
+    steps = np.arange(-max_step, max_step + 1)
+    pen = cost * np.abs(steps)
+    for j in range(1, n_rows):
+        best = np.full(n, -np.inf)
+        arg = np.zeros(n, np.int16)
+        for d, pd in zip(steps, pen, strict=True):
+            # offset o at row j comes from o - d at row j - 1
+            cand = np.full(n, -np.inf)
+            if d >= 0:
+                cand[d:] = score[:n - d] - pd
+            else:
+                cand[:d] = score[-d:] - pd
+            better = cand > best
+            best = np.where(better, cand, best)
+            arg = np.where(better, d, arg).astype(np.int16)
+        score = best + ev[j]
+        back[j] = arg
+    path = np.zeros(n_rows, np.int64)
+    path[-1] = int(np.argmax(score))
+    for j in range(n_rows - 1, 0, -1):
+        path[j - 1] = path[j] - back[j, path[j]]
+    return guide + offs[path]
+
+
+def _local_peak(resp: np.ndarray, x: float) -> int:
+    """Column of the largest response within one pixel of ``x``."""
+    c = int(np.clip(np.rint(x), 0, resp.size - 1))
+    a, b = max(c - 1, 0), min(c + 2, resp.size)
+    return a + int(np.argmax(resp[a:b]))
+
+
+def _track_dp(left_map: np.ndarray, right_map: np.ndarray, cs: np.ndarray, top: int, y0: int,
+              lft: float, rgt: float, near: EdgePlane, cfg: OutlineConfig) -> PathTrack:
+    """Both edges by dynamic programming along guide lines to the near vanishing point.
+
+    Each edge is the path of strongest path/ground steps that departs from the line
+    through its start and the near plane's vanishing point by at most
+    :attr:`OutlineConfig.dp_max_step` pixels per row (each pixel of departure costs
+    :attr:`OutlineConfig.dp_cost`): a global optimum over the rows, so a rope or post
+    across an edge does not end the track and a rail that merges with the edge for a few
+    rows does not pull it away.  The track then ends where the path inside stops
+    (``max_miss_rows``) or neither edge has a step for ``max_blind_rows`` rows.
+    """
+    w = left_map.shape[1]
+    rows = np.arange(y0, top - 1, -1)
+    j = rows - top
+    vp = np.asarray(near.vp, float)
+    reach = int(min(cfg.dp_reach_frac * w, w))
+    xl = _dp_edge(left_map[j], _guide(lft, y0, rows, vp), reach, cfg.dp_max_step, cfg.dp_cost,
+                  cfg.dp_cap)
+    xr = _dp_edge(right_map[j], _guide(rgt, y0, rows, vp), reach, cfg.dp_max_step,
+                  cfg.dp_cost, cfg.dp_cap)
+    out_r, out_l, out_rr, out_h = [], [], [], []
+    miss = blind = 0
+    end = 'top' if top == 0 else 'lost'
+    for k, y in enumerate(rows):
+        a, b = xl[k], xr[k]
+        if b - a < 2.0:
+            end = 'thin'
+            break
+        il, ir = _local_peak(left_map[j[k]], a), _local_peak(right_map[j[k]], b)
+        ok_l = float(left_map[j[k], il]) >= cfg.min_step
+        ok_r = float(right_map[j[k], ir]) >= cfg.min_step
+        width = b - a
+        ia = min(max(int(a + 0.2 * width), 0), w - 1)
+        ib = min(max(int(b - 0.2 * width), ia + 1), w)
+        inside = float(cs[j[k], ib] - cs[j[k], ia]) / (ib - ia)
+        if inside < 0 or not (ok_l or ok_r):
+            miss, blind = (miss + 1, blind) if inside < 0 else (miss, blind + 1)
+            if miss > cfg.max_miss_rows or blind > cfg.max_blind_rows:
+                end = 'lost'
+                break
+            continue
+        miss = blind = 0
+        nl = _subpixel(left_map[j[k]], il) - 0.5 if ok_l else a
+        nr = _subpixel(right_map[j[k]], ir) + 0.5 if ok_r else b
+        out_r.append(int(y))
+        out_l.append(float(nl))
+        out_rr.append(float(nr))
+        out_h.append(not (ok_l and ok_r))
+    return PathTrack(np.asarray(out_r, np.int64), np.asarray(out_l, float),
+                     np.asarray(out_rr, float), np.asarray(out_h, bool), end)
 
 
 def _headings(track: PathTrack, vp: np.ndarray, vp2: np.ndarray, f: float,
@@ -754,7 +910,39 @@ def outline_slope(image: np.ndarray, near: EdgePlane, vp2: np.ndarray,
     score = path_score(image, near, cfg)
     if score is None:
         return OutlineSlope(None, 'none', 0.0, reason='no path / ground colour samples')
-    track = track_outline(score, near, cfg)
+    if cfg.track_mode != 'both':
+        return _verdict(track_outline(score, near, cfg), score, vp, vp2, f, c, cfg, scfg)
+    a = _verdict(track_outline(score, near, replace(cfg, track_mode='steps')), score, vp, vp2,
+                 f, c, cfg, scfg)
+    b = _verdict(track_outline(score, near, replace(cfg, track_mode='dp')), score, vp, vp2,
+                 f, c, cfg, scfg)
+    a, b = _crest_vetoed(a, b, cfg), _crest_vetoed(b, a, cfg)
+    da, dbb = outline_decides(a, cfg), outline_decides(b, cfg)
+    if da and dbb:
+        if np.sign(a.slope_rad) != np.sign(b.slope_rad):
+            return replace(a, slope_rad=0.0, kind='profile', reason='trackers disagree')
+        return b
+    if da:
+        return a
+    if dbb:
+        return b
+    return a
+
+
+def _crest_vetoed(v: OutlineSlope, other: OutlineSlope, cfg: OutlineConfig) -> OutlineSlope:
+    """``v`` without its crest when the ``other`` track follows the path beyond the crest."""
+    if v.kind != 'crest' or other.track is None or v.track is None:
+        return v
+    meas = other.track.rows[~other.track.held]
+    beyond = int((meas < v.track.rows[-1] - cfg.veto_rows).sum())
+    if beyond < cfg.veto_min:
+        return v
+    g = v.profile.slope_rad if v.profile is not None and profile_is_clear(v.profile, cfg) else 0.0
+    return replace(v, slope_rad=g, kind='profile', reason='crest vetoed by the other track')
+
+
+def _verdict(track: PathTrack, score: np.ndarray, vp: np.ndarray, vp2: np.ndarray, f: float,
+             c: np.ndarray, cfg: OutlineConfig, scfg: SlopeConfig) -> OutlineSlope:
     profile = fit_width_profile(track, vp, np.asarray(vp2, float), f, c, cfg,
                                 scfg.max_abs_slope_rad)
     if profile is None:
@@ -764,6 +952,71 @@ def outline_slope(image: np.ndarray, near: EdgePlane, vp2: np.ndarray,
     if crest is not None:
         return OutlineSlope(float(crest), 'crest', support, track, profile)
     return OutlineSlope(profile.slope_rad, 'profile', support, track, profile)
+
+
+def _fit_x_of_y(y: np.ndarray, x: np.ndarray) -> tuple[float, float, int]:
+    """Line ``x = a y + b`` by least squares, refitted once without residuals > 2.5 MAD."""
+    a, b = np.polyfit(y, x, 1)
+    r = x - (a * y + b)
+    keep = np.abs(r) <= 2.5 * 1.4826 * float(np.median(np.abs(r))) + 0.5
+    if keep.sum() >= 4:
+        a, b = np.polyfit(y[keep], x[keep], 1)
+    return float(a), float(b), int(keep.sum())
+
+
+def seed_plane(image: np.ndarray, config: OutlineConfig | None = None) -> EdgePlane | None:
+    """Find a near path plane from the colour of the ground just in front of the camera.
+
+    For frames where :func:`~bendpath_ros.core.slope.board_edge_planes` finds no board
+    plane (boards too thin, no kerbs): the robot stands on its path, so the bottom-centre
+    box (rows 88-98 %, columns 42-58 %) is path.  Its Lab Gaussian marks the pixels of
+    the lowest rows (72-97 %) within Mahalanobis squared :attr:`OutlineConfig.seed_gate_d2`;
+    the run around the centre column of each row gives a left and a right edge point,
+    and robust lines through them meet at the plane's vanishing point.  None when fewer
+    than 8 rows give both ends inside the image, the edges do not converge upwards or
+    the vanishing point is not above the rows.
+    """
+    cfg = config or OutlineConfig()
+    img = _bgr8(image)
+    h, w = img.shape[:2]
+    y_lo = int(0.72 * h)
+    if h < 32 or w < 32:
+        return None
+    lab = cv2.cvtColor(cv2.GaussianBlur(img[y_lo:], (5, 5), 0), cv2.COLOR_BGR2Lab
+                       ).astype(np.float32)
+    lab[..., 0] *= cfg.lightness_weight
+    box = lab[int(0.88 * h) - y_lo:int(0.98 * h) - y_lo, int(0.42 * w):int(0.58 * w)]
+    mu, inv, _ = _gaussian(box.reshape(-1, 3))
+    near = (_mahalanobis2(lab, mu, inv) < cfg.seed_gate_d2).astype(np.uint8)
+    near = cv2.morphologyEx(near, cv2.MORPH_CLOSE, np.ones((5, 7), np.uint8))
+    ys = np.arange(y_lo + 2, int(0.97 * h), 2)
+    pts_l, pts_r = [], []
+    for y in ys:
+        row = near[y - y_lo]
+        c = w // 2
+        if not row[c]:
+            continue
+        d = np.diff(np.concatenate([[0], row, [0]]).astype(np.int8))
+        st, en = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+        k = np.flatnonzero((st <= c) & (en > c))
+        a, b = int(st[k[0]]), int(en[k[0]])
+        if a > 2 and b < w - 3 and b - a > 0.1 * w:
+            pts_l.append((y, a - 0.5))
+            pts_r.append((y, b - 0.5))
+    if len(pts_l) < 8:
+        return None
+    pl, pr = np.asarray(pts_l, float), np.asarray(pts_r, float)
+    al, bl, nl = _fit_x_of_y(pl[:, 0], pl[:, 1])
+    ar, br, nr = _fit_x_of_y(pr[:, 0], pr[:, 1])
+    if not (al < 0.0 < ar):
+        return None
+    y_v = (br - bl) / (al - ar)
+    if not y_v < pl[:, 0].min() - 0.05 * h:
+        return None
+    vp = np.array([al * y_v + bl, y_v, 1.0])
+    return EdgePlane(vp=vp, left=np.array([1.0, -al, -bl]), right=np.array([1.0, -ar, -br]),
+                     n_left=nl, n_right=nr, y_range=(float(pl[:, 0].min()),
+                                                     float(pl[:, 0].max())))
 
 
 def _scaled_plane(near: EdgePlane, s: float) -> EdgePlane:

@@ -57,6 +57,7 @@ from bendpath_ros.core.path_outline import (
     choose_slope,
     outline_decides,
     outline_slope,
+    seed_plane,
 )
 from bendpath_ros.core.reconstruction import (
     ReconstructionInput,
@@ -545,6 +546,15 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
         # The path's outline (width profile per row, core.path_outline) decides when it is
         # clear; the board-width stage below then is not needed.
         outline = outline_slope(image, planes[0], van.vp2, cfg.outline, cfg.slope)
+    if (cfg.outline.enabled and cfg.outline.seed_fallback
+            and (outline is None or outline.profile is None)):
+        # No board plane, or no outline from it: the outline seeded from the colour in
+        # front of the camera; only a clear verdict replaces the earlier slope.
+        seed = seed_plane(image, cfg.outline)
+        if seed is not None:
+            seeded = outline_slope(image, seed, van.vp2, cfg.outline, cfg.slope)
+            if outline_decides(seeded, cfg.outline):
+                outline = seeded
     if planes and not outline_decides(outline, cfg.outline):
         # Texture gradient of the transverse boards (slope.board_width_slope) decides when
         # it has evidence; the far band is re-detected at full resolution.
