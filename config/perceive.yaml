@@ -324,7 +324,7 @@
     #     # a crest needs the path at least this wide where it ends, pixels, and half the near plane's width there [1.0, 10000.0]
     #     crest_min_width_px: 12.0
     #     # a crest ends at least this fraction of the image height below the near horizon [0.0, 1.0]
-    #     crest_min_drop_frac: 0.104
+    #     crest_min_drop_frac: 0.085
     #     # a crest's end deviates from the near centre line by at most this fraction of the width [0.0, 5.0]
     #     crest_straight_tol: 0.3
     #     # largest fraction of path-like rows just above a crest [0.0, 1.0]

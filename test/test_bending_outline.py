@@ -115,7 +115,7 @@ def test_a_path_ending_wide_below_its_horizon_is_a_crest():
 
 
 def test_a_path_ending_near_its_horizon_is_no_crest():
-    # drop = 30 px < crest_min_drop_frac * H (about 50 px): the path thins out, not a crest
+    # drop = 30 px < crest_min_drop_frac * H (about 41 px): the path thins out, not a crest
     img, near = _draw(crest_row=Y_HORIZON + 30.0)
     out = outline_slope(img, near, VP2)
     assert out.kind != 'crest'

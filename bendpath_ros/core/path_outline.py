@@ -168,7 +168,7 @@ class OutlineConfig:
     crest_min_width_px: float = param(12.0, 'a crest needs the path at least this wide where '
                                        "it ends, pixels, and half the near plane's width there",
                                        1.0, 10000.0)
-    crest_min_drop_frac: float = param(0.104, 'a crest ends at least this fraction of the '
+    crest_min_drop_frac: float = param(0.085, 'a crest ends at least this fraction of the '
                                         'image height below the near horizon', 0.0, 1.0)
     crest_straight_tol: float = param(0.3, "a crest's end deviates from the near centre "
                                        'line by at most this fraction of the width', 0.0, 5.0)
@@ -829,9 +829,14 @@ def _wide_path_above_end(track: PathTrack, score: np.ndarray) -> float:
     """Fraction of the box above the track's end covered by path-like regions as wide as it.
 
     Rows 2-12 above the last row, from half a width left of its left edge to half a width
-    right of its right edge; the path-like pixels are opened with a disc of 0.3 of the end
-    width (3-15 px) so thin structures (fence rails converging over a crest) drop out and
-    a path that bends on (as wide as before) stays.
+    right of its right edge; the path-like pixels are opened with a rectangle 3 rows tall
+    and 0.3 of the end width (5-15 px) wide, so thin structures (fence rails and ropes
+    converging over a crest, 1-2 rows) drop out and a path that bends on sideways stays: far
+    away it is a strip only a few rows tall (the depth extent of its width), which a disc
+    of the same width removed.  Measured (``bending_slope`` harness, 800 frames of seeds
+    7000-13000): with the rectangle ``crest_min_drop_frac`` could go from 0.104 to 0.085
+    (+6 sloped frames right, one flat frame fewer kept flat); with the disc the same change
+    cost 3 flat frames of seeds 7000-9000 alone to false crests at far bends.
     """
     h, w = score.shape
     y_end = int(track.rows[-1])
@@ -843,9 +848,8 @@ def _wide_path_above_end(track: PathTrack, score: np.ndarray) -> float:
         return 0.0
     pad = 8
     box = (score[max(r0 - pad, 0):min(r1 + pad, h), c0:c1] > 0).astype(np.uint8)
-    k = int(np.clip(0.3 * width, 3, 15))
-    opened = cv2.morphologyEx(box, cv2.MORPH_OPEN,
-                              cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    k = int(np.clip(0.3 * width, 5, 15))
+    opened = cv2.morphologyEx(box, cv2.MORPH_OPEN, np.ones((3, k), np.uint8))
     off = r0 - max(r0 - pad, 0)
     return float(opened[off:off + (r1 - r0)].mean())
 
