@@ -19,6 +19,7 @@ from bendpath_ros.core.path_outline import (
     _g_between_rows,
     _hinge_fit,
     choose_slope,
+    combine_verdicts,
     fit_width_profile,
     outline_slope,
     path_score,
@@ -327,3 +328,19 @@ def test_seed_plane_needs_a_converging_path():
     band[:, 200:440] = (60, 100, 150)                                   # parallel edges
     assert seed_plane(band) is None
     assert seed_plane(np.zeros((20, 20, 3), np.uint8)) is None          # too small
+
+
+def test_combine_verdicts_rules():
+    track = PathTrack(np.arange(470, 300, -1), np.zeros(170), np.full(170, 50.0),
+                      np.zeros(170, bool), 'lost')
+    up = OutlineSlope(0.08, 'profile', 50.0, track, _profile())
+    up_dp = replace(up, slope_rad=0.07)
+    down = replace(up, slope_rad=-0.06)
+    crest = OutlineSlope(-0.1, 'crest', 50.0, track, _profile(gain=0.0))
+    weak = OutlineSlope(0.08, 'profile', 50.0, track, _profile(far_rows=2))
+    assert combine_verdicts(up, up_dp).slope_rad == 0.07          # same sign: the DP one
+    assert combine_verdicts(up, down).slope_rad == 0.0            # opposite profiles
+    assert combine_verdicts(up, crest).kind == 'crest'            # a crest outweighs
+    assert combine_verdicts(crest, up).kind == 'crest'
+    assert combine_verdicts(weak, down).slope_rad == -0.06        # only one decides
+    assert combine_verdicts(up, weak).slope_rad == 0.08

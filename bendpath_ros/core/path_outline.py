@@ -24,7 +24,14 @@ Steps (:func:`outline_slope`):
    front), the track ends when both are missing or the inside stops looking like path for
    :attr:`OutlineConfig.max_miss_rows` rows.  A loop over rows (at most the image height,
    a few array operations each); the step responses are computed for the whole image at
-   once.
+   once.  Second tracker (``track_mode='dp'``, :func:`_track_dp`): each edge is the
+   column path of the strongest steps that departs from the line through its start and
+   the near vanishing point by at most :attr:`OutlineConfig.dp_max_step` px per row, each
+   pixel of departure costing :attr:`OutlineConfig.dp_cost` -- dynamic programming, a
+   global optimum over the rows, so a rope or post hiding an edge does not end the track
+   and a rail touching the edge for some rows does not pull it away; the row tracker's
+   free drift follows sharp bends better.  ``'both'`` (default) combines their verdicts
+   (:func:`outline_slope`).
 3. :func:`fit_width_profile` -- heading-corrected widths ``w(y) cos(theta(y))`` (a bend
    widens a row's cut of the path by ``1 / cos theta``; ``theta`` from the centre line
    back-projected onto the near plane) are fitted by ``w = A + B y + C (y_b - y)+`` with the
@@ -40,6 +47,10 @@ Steps (:func:`outline_slope`):
    and the rows just above not path-like: a down-slope hidden behind its crest.  ``G`` is
    then at most minus the depression of the sight line to the crest (and at least 1.5 dead
    bands steep, so the advice is to brake); the true slope is steeper.
+
+Without a board plane (or no outline from it) the near plane comes from the colour just
+in front of the camera (:func:`seed_plane`, :attr:`OutlineConfig.seed_fallback`); only a
+clear verdict from it is used.
 
 Focal length: the prior ``SlopeConfig.focal_frac * max(H, W)``.  Measured on 400
 generated frames (``random_spec(7000 + i)``, ``random_spec(9000 + i)``): the focal length of
@@ -96,7 +107,7 @@ from bendpath_ros.core.slope import (
 __all__ = ['OutlineConfig', 'PathTrack', 'WidthProfile', 'OutlineSlope', 'path_score',
            'profile_is_clear', 'outline_decides',
            'track_outline', 'fit_width_profile', 'crest_end', 'outline_slope', 'choose_slope',
-           'seed_plane']
+           'seed_plane', 'combine_verdicts']
 
 _SCORE_CLIP = 8.0
 TRACK_MODES = ('steps', 'dp', 'both')
@@ -884,10 +895,21 @@ def outline_slope(image: np.ndarray, near: EdgePlane, vp2: np.ndarray,
                   ) -> OutlineSlope:
     """Estimate the path-outline slope of a frame (module steps 1-4).
 
+    With :attr:`OutlineConfig.track_mode` ``'both'`` (default) the edges are tracked twice,
+    row by row and by dynamic programming, and each track gets its own verdict (profile
+    fit, crest test).  A crest is first dropped when the other track measured the path
+    beyond it (:attr:`OutlineConfig.veto_min` rows more than ``veto_rows`` above its end:
+    a bend the other tracker followed).  Then: one deciding verdict is taken; two of the
+    same sign give the DP one (its edges are the more accurate: median abs. error 1.1-1.5
+    instead of 1.4-1.9 deg on the generated frames); opposite signs give the crest if just
+    one is a crest (measured on the 800 frames of seeds 7000-13000: three such frames, the
+    crest right in all), else horizontal.
+
     Parameters
     ----------
     image : (H, W) or (H, W, 3) array.
-    near : EdgePlane, the near board plane (seeds the colours and the track).
+    near : EdgePlane, the near board plane or :func:`seed_plane` (seeds the colours and the
+        track).
     vp2 : (3,) homogeneous VP2.
     config : OutlineConfig; slope_config : SlopeConfig (focal prior, dead band).
 
@@ -920,10 +942,21 @@ def outline_slope(image: np.ndarray, near: EdgePlane, vp2: np.ndarray,
                  f, c, cfg, scfg)
     b = _verdict(track_outline(score, near, replace(cfg, track_mode='dp')), score, vp, vp2,
                  f, c, cfg, scfg)
+    return combine_verdicts(a, b, cfg)
+
+
+def combine_verdicts(a: OutlineSlope, b: OutlineSlope, config: OutlineConfig | None = None
+                     ) -> OutlineSlope:
+    """Combine the row tracker's verdict ``a`` and the DP tracker's ``b`` (see outline_slope)."""
+    cfg = config or OutlineConfig()
     a, b = _crest_vetoed(a, b, cfg), _crest_vetoed(b, a, cfg)
     da, dbb = outline_decides(a, cfg), outline_decides(b, cfg)
     if da and dbb:
         if np.sign(a.slope_rad) != np.sign(b.slope_rad):
+            # a crest that survived the veto (the other track did not go on beyond it)
+            # outweighs a profile; two profiles of opposite sign leave the frame horizontal
+            if (a.kind == 'crest') != (b.kind == 'crest'):
+                return a if a.kind == 'crest' else b
             return replace(a, slope_rad=0.0, kind='profile', reason='trackers disagree')
         return b
     if da:
