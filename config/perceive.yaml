@@ -288,9 +288,11 @@
     #     # dp: rows with path inside but no edge step on either side that end the track [0, 100]
     #     max_blind_rows: 12
     #     # dp: largest offset of an edge from its guide line, fraction of the image width [0.01, 1.0]
-    #     dp_reach_frac: 0.3
+    #     dp_reach_frac: 0.15
     #     # dp: largest change of the offset per row, pixels [1, 32]
     #     dp_max_step: 4
+    #     # dp: rows per dynamic-programming step (each row is then refined to its response peak within a pixel) [1, 8]
+    #     dp_row_step: 1
     #     # dp: cost of one pixel of offset change, in step-response units [0.0, 100.0]
     #     dp_cost: 3.0
     #     # dp: step responses are capped at this (one strong structure does not outweigh many rows of edge) [0.1, 16.0]

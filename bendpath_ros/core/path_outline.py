@@ -105,9 +105,9 @@ from bendpath_ros.core.slope import (
 )
 
 __all__ = ['OutlineConfig', 'PathTrack', 'WidthProfile', 'OutlineSlope', 'path_score',
-           'profile_is_clear', 'outline_decides',
-           'track_outline', 'fit_width_profile', 'crest_end', 'outline_slope', 'choose_slope',
-           'seed_plane', 'combine_verdicts']
+           'profile_is_clear', 'outline_decides', 'track_outline', 'track_outlines',
+           'fit_width_profile', 'crest_end', 'outline_slope', 'choose_slope', 'seed_plane',
+           'combine_verdicts']
 
 _SCORE_CLIP = 8.0
 TRACK_MODES = ('steps', 'dp', 'both')
@@ -143,9 +143,11 @@ class OutlineConfig:
                              'outline_slope)')
     max_blind_rows: int = param(12, 'dp: rows with path inside but no edge step on either '
                                  'side that end the track', 0, 100)
-    dp_reach_frac: float = param(0.3, 'dp: largest offset of an edge from its guide line, '
+    dp_reach_frac: float = param(0.15, 'dp: largest offset of an edge from its guide line, '
                                   'fraction of the image width', 0.01, 1.0)
     dp_max_step: int = param(4, 'dp: largest change of the offset per row, pixels', 1, 32)
+    dp_row_step: int = param(1, 'dp: rows per dynamic-programming step (each row is then '
+                             'refined to its response peak within a pixel)', 1, 8)
     dp_cost: float = param(3.0, 'dp: cost of one pixel of offset change, in step-response '
                            'units', 0.0, 100.0)
     dp_cap: float = param(6.0, 'dp: step responses are capped at this (one strong structure '
@@ -451,7 +453,9 @@ def track_outline(score: np.ndarray, near: EdgePlane, config: OutlineConfig | No
     ----------
     score : (H, W) float32 from :func:`path_score`.
     near : EdgePlane, the near board plane (its lines seed the first row and the drift).
-    config : OutlineConfig, optional
+    config : OutlineConfig, optional; ``track_mode`` ``'dp'`` tracks by dynamic
+        programming, ``'steps'`` and ``'both'`` row by row (:func:`track_outlines` gives
+        both tracks from one set of step responses).
 
     Returns
     -------
@@ -459,13 +463,21 @@ def track_outline(score: np.ndarray, near: EdgePlane, config: OutlineConfig | No
         Empty (``end='noinit'``) when the first row has no path run at the plane's centre.
     """
     cfg = config or OutlineConfig()
+    mode = 'dp' if cfg.track_mode == 'dp' else 'steps'
+    return track_outlines(score, near, cfg, (mode,))[mode]
+
+
+def track_outlines(score: np.ndarray, near: EdgePlane, config: OutlineConfig | None = None,
+                   modes: tuple[str, ...] = ('steps', 'dp')) -> dict[str, PathTrack]:
+    """Tracks of :func:`track_outline` for each of ``modes`` (``'steps'``, ``'dp'``)."""
+    cfg = config or OutlineConfig()
     h, w = score.shape
     y0 = int(np.clip(near.y_range[1], 1, h - 2))
     empty = PathTrack(np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0, bool),
                       'noinit')
     start = _start_interval(score, near, y0)
     if start is None:
-        return empty
+        return dict.fromkeys(modes, empty)
     k = int(cfg.step_px)
     visited = np.flatnonzero((score[:y0 + 1] > -_SCORE_CLIP).any(axis=1))
     top = int(visited[0]) if visited.size else 0
@@ -478,8 +490,22 @@ def track_outline(score: np.ndarray, near: EdgePlane, config: OutlineConfig | No
     np.cumsum(closed, axis=1, dtype=np.float32, out=cs[:, 1:])
     lft, rgt = _start_edges(left_map[-1], right_map[-1], start, near, y0, cfg)
     dl, dr = _start_drift(score, near, y0, (lft, rgt))
-    if cfg.track_mode == 'dp':
-        return _track_dp(left_map, right_map, cs, top, y0, lft, rgt, near, cfg)
+    out = {}
+    if 'dp' in modes:
+        out['dp'] = _track_dp(left_map, right_map, cs, top, y0, lft, rgt, near, cfg)
+    if 'steps' in modes:
+        out['steps'] = _track_steps(left_map, right_map, cs, top, y0, (lft, rgt), (dl, dr),
+                                    cfg)
+    return out
+
+
+def _track_steps(left_map: np.ndarray, right_map: np.ndarray, cs: np.ndarray, top: int,
+                 y0: int, start: tuple[float, float], drift: tuple[float, float],
+                 cfg: OutlineConfig) -> PathTrack:
+    """Track both edges row by row (module step 2; see :func:`track_outline`)."""
+    w = left_map.shape[1]
+    lft, rgt = start
+    dl, dr = drift
     rows, ls, rs, held = [], [], [], []
     # above ``top`` no pixel is path-like: a track reaching it has lost the path
     miss, end = 0, ('top' if top == 0 else 'lost')
@@ -546,53 +572,80 @@ def _guide(x0: float, y0: int, rows: np.ndarray, vp: np.ndarray) -> np.ndarray:
     return x0 + (xv - x0) * t
 
 
-def _dp_edge(resp: np.ndarray, guide: np.ndarray, reach: int, max_step: int, cost: float,
-             cap: float) -> np.ndarray:
-    """Best edge offsets from ``guide`` per row: max of summed response - cost * |jumps|.
+def _dp_edges(resp: np.ndarray, guide: np.ndarray, reach: int, max_step: int, cost: float,
+              cap: float, stride: int = 2) -> np.ndarray:
+    """Best edge columns per row: max of summed response - cost * |offset changes|.
 
-    ``resp`` rows are the track rows (nearest first); the path starts on the guide
-    (offset 0) and moves at most ``max_step`` pixels of offset per row.  Dynamic
-    programming over the offsets ``-reach..reach`` (a few array operations per row).
+    ``resp`` is ``(E, R, W)`` (E edges, the track rows nearest first), ``guide`` ``(E, R)``
+    the guide columns; each edge starts on its guide (offset 0) and its offset from the
+    guide changes by at most ``max_step`` pixels per row.  Dynamic programming over the
+    offsets ``-reach..reach``, all edges at once (a few array operations per step; ties go
+    to the smallest change towards the left).  The steps are ``stride`` rows (the best
+    response of the rows of a step at each offset, the offset changing by up to
+    ``stride * max_step``): half the time for ``stride = 2``; the caller refines each row's
+    column to the response peak within a pixel.  Returns ``(E, R)`` columns.
     """
-    n_rows, w = resp.shape
+    n_e, n_rows, w = resp.shape
     offs = np.arange(-reach, reach + 1)
-    cols = np.rint(guide[:, None] + offs[None, :]).astype(np.int64)
-    inside = (cols >= 0) & (cols < w)
-    ev = np.where(inside, np.minimum(resp[np.arange(n_rows)[:, None], np.clip(cols, 0, w - 1)],
-                                     cap), 0.0)
     n = offs.size
-    score = np.full(n, -np.inf)
-    score[reach] = ev[0, reach]
-    back = np.zeros((n_rows, n), np.int16)
-    steps = np.arange(-max_step, max_step + 1)
-    pen = cost * np.abs(steps)
+    cols = np.rint(guide[:, :, None] + offs[None, None, :]).astype(np.int64)
+    inside = (cols >= 0) & (cols < w)
+    ev = np.take_along_axis(resp, np.clip(cols, 0, w - 1), axis=2)
+    ev = np.where(inside, np.minimum(ev, np.float32(cap)), np.float32(0.0)).astype(np.float32)
+    stride = max(int(stride), 1)
+    n_steps = -(-n_rows // stride)
+    if stride > 1:
+        pad = n_steps * stride - n_rows
+        ev = np.pad(ev, ((0, 0), (0, pad), (0, 0))).reshape(n_e, n_steps, stride, n).max(axis=2)
+    n_rows_in = n_rows
+    n_rows = n_steps
+    m = int(max_step) * stride
+    # window index k (after reversing) = change d = k - m from the previous row's offset
+    pen = (cost * np.abs(np.arange(-m, m + 1))).astype(np.float32)
+    score = np.full((n_e, n), -np.inf, np.float32)
+    score[:, reach] = ev[:, 0, reach]
+    padded = np.full((n_e, n + 2 * m), -np.inf, np.float32)
+    # a view that follows ``padded``: win[e, k, o] = previous score at offset o - (k - m)
+    # (the offsets innermost, so the reductions over k run along contiguous memory)
+    win = np.moveaxis(np.lib.stride_tricks.sliding_window_view(padded, 2 * m + 1, axis=1),
+                      2, 1)[:, ::-1]
+    cand = np.empty((n_e, 2 * m + 1, n), np.float32)
+    pen = pen[:, None]
+    back = np.zeros((n_e, n_rows, n), np.int8)
     for j in range(1, n_rows):
-        best = np.full(n, -np.inf)
-        arg = np.zeros(n, np.int16)
-        for d, pd in zip(steps, pen, strict=True):
-            # offset o at row j comes from o - d at row j - 1
-            cand = np.full(n, -np.inf)
-            if d >= 0:
-                cand[d:] = score[:n - d] - pd
-            else:
-                cand[:d] = score[-d:] - pd
-            better = cand > best
-            best = np.where(better, cand, best)
-            arg = np.where(better, d, arg).astype(np.int16)
-        score = best + ev[j]
-        back[j] = arg
-    path = np.zeros(n_rows, np.int64)
-    path[-1] = int(np.argmax(score))
+        padded[:, m:m + n] = score
+        np.subtract(win, pen, out=cand)
+        back[:, j] = cand.argmax(axis=1)
+        score = cand.max(axis=1) + ev[:, j]
+    back -= m
+    path = np.zeros((n_e, n_rows), np.int64)
+    path[:, -1] = np.argmax(score, axis=1)
+    e = np.arange(n_e)
     for j in range(n_rows - 1, 0, -1):
-        path[j - 1] = path[j] - back[j, path[j]]
+        path[:, j - 1] = path[:, j] - back[e, j, path[:, j]]
+    path = np.repeat(path, stride, axis=1)[:, :n_rows_in]
     return guide + offs[path]
 
 
-def _local_peak(resp: np.ndarray, x: float) -> int:
-    """Column of the largest response within one pixel of ``x``."""
-    c = int(np.clip(np.rint(x), 0, resp.size - 1))
-    a, b = max(c - 1, 0), min(c + 2, resp.size)
-    return a + int(np.argmax(resp[a:b]))
+def _peaks_near(resp: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Per row of ``resp`` ``(R, W)``, the column of the largest response within 1 px of ``x``."""
+    w = resp.shape[1]
+    c = np.clip(np.rint(x).astype(np.int64), 0, w - 1)
+    cand = np.clip(c[:, None] + np.array([-1, 0, 1]), 0, w - 1)
+    vals = np.take_along_axis(resp, cand, axis=1)
+    return cand[np.arange(c.size), np.argmax(vals, axis=1)]
+
+
+def _subpixel_rows(resp: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """:func:`_subpixel` for each row of ``resp`` ``(R, W)`` at the columns ``idx``."""
+    w = resp.shape[1]
+    r = np.arange(idx.size)
+    lo, hi = np.clip(idx - 1, 0, w - 1), np.clip(idx + 1, 0, w - 1)
+    a, b, c = resp[r, lo], resp[r, idx], resp[r, hi]
+    d = a - 2.0 * b + c
+    ok = (idx > 0) & (idx < w - 1) & (d < 0)
+    shift = np.where(ok, 0.5 * (a - c) / np.where(ok, d, -1.0), 0.0)
+    return idx + shift
 
 
 def _track_dp(left_map: np.ndarray, right_map: np.ndarray, cs: np.ndarray, top: int, y0: int,
@@ -612,40 +665,36 @@ def _track_dp(left_map: np.ndarray, right_map: np.ndarray, cs: np.ndarray, top: 
     j = rows - top
     vp = np.asarray(near.vp, float)
     reach = int(min(cfg.dp_reach_frac * w, w))
-    xl = _dp_edge(left_map[j], _guide(lft, y0, rows, vp), reach, cfg.dp_max_step, cfg.dp_cost,
-                  cfg.dp_cap)
-    xr = _dp_edge(right_map[j], _guide(rgt, y0, rows, vp), reach, cfg.dp_max_step,
-                  cfg.dp_cost, cfg.dp_cap)
-    out_r, out_l, out_rr, out_h = [], [], [], []
+    lm, rm = left_map[j], right_map[j]
+    guides = np.stack([_guide(lft, y0, rows, vp), _guide(rgt, y0, rows, vp)])
+    xl, xr = _dp_edges(np.stack([lm, rm]), guides, reach, cfg.dp_max_step, cfg.dp_cost,
+                       cfg.dp_cap, cfg.dp_row_step)
+    r = np.arange(rows.size)
+    il, ir = _peaks_near(lm, xl), _peaks_near(rm, xr)
+    ok_l, ok_r = lm[r, il] >= cfg.min_step, rm[r, ir] >= cfg.min_step
+    width = xr - xl
+    ia = np.clip((xl + 0.2 * width).astype(np.int64), 0, w - 1)
+    ib = np.clip(np.maximum((xr - 0.2 * width).astype(np.int64), ia + 1), 0, w)
+    inside = (cs[j, ib] - cs[j, ia]) / np.maximum(ib - ia, 1)
+    nl = np.where(ok_l, _subpixel_rows(lm, il) - 0.5, xl)
+    nr = np.where(ok_r, _subpixel_rows(rm, ir) + 0.5, xr)
+    keep = np.zeros(rows.size, bool)
     miss = blind = 0
     end = 'top' if top == 0 else 'lost'
-    for k, y in enumerate(rows):
-        a, b = xl[k], xr[k]
-        if b - a < 2.0:
+    for k in range(rows.size):
+        if width[k] < 2.0:
             end = 'thin'
             break
-        il, ir = _local_peak(left_map[j[k]], a), _local_peak(right_map[j[k]], b)
-        ok_l = float(left_map[j[k], il]) >= cfg.min_step
-        ok_r = float(right_map[j[k], ir]) >= cfg.min_step
-        width = b - a
-        ia = min(max(int(a + 0.2 * width), 0), w - 1)
-        ib = min(max(int(b - 0.2 * width), ia + 1), w)
-        inside = float(cs[j[k], ib] - cs[j[k], ia]) / (ib - ia)
-        if inside < 0 or not (ok_l or ok_r):
-            miss, blind = (miss + 1, blind) if inside < 0 else (miss, blind + 1)
+        if inside[k] < 0 or not (ok_l[k] or ok_r[k]):
+            miss, blind = (miss + 1, blind) if inside[k] < 0 else (miss, blind + 1)
             if miss > cfg.max_miss_rows or blind > cfg.max_blind_rows:
                 end = 'lost'
                 break
             continue
         miss = blind = 0
-        nl = _subpixel(left_map[j[k]], il) - 0.5 if ok_l else a
-        nr = _subpixel(right_map[j[k]], ir) + 0.5 if ok_r else b
-        out_r.append(int(y))
-        out_l.append(float(nl))
-        out_rr.append(float(nr))
-        out_h.append(not (ok_l and ok_r))
-    return PathTrack(np.asarray(out_r, np.int64), np.asarray(out_l, float),
-                     np.asarray(out_rr, float), np.asarray(out_h, bool), end)
+        keep[k] = True
+    return PathTrack(rows[keep].astype(np.int64), nl[keep].astype(float),
+                     nr[keep].astype(float), ~(ok_l & ok_r)[keep], end)
 
 
 def _headings(track: PathTrack, vp: np.ndarray, vp2: np.ndarray, f: float,
@@ -938,10 +987,9 @@ def outline_slope(image: np.ndarray, near: EdgePlane, vp2: np.ndarray,
         return OutlineSlope(None, 'none', 0.0, reason='no path / ground colour samples')
     if cfg.track_mode != 'both':
         return _verdict(track_outline(score, near, cfg), score, vp, vp2, f, c, cfg, scfg)
-    a = _verdict(track_outline(score, near, replace(cfg, track_mode='steps')), score, vp, vp2,
-                 f, c, cfg, scfg)
-    b = _verdict(track_outline(score, near, replace(cfg, track_mode='dp')), score, vp, vp2,
-                 f, c, cfg, scfg)
+    tracks = track_outlines(score, near, cfg)
+    a = _verdict(tracks['steps'], score, vp, vp2, f, c, cfg, scfg)
+    b = _verdict(tracks['dp'], score, vp, vp2, f, c, cfg, scfg)
     return combine_verdicts(a, b, cfg)
 
 
