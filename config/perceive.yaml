@@ -303,6 +303,8 @@
     #     veto_min: 5
     #     # without a board plane or an outline from it, seed the outline from the colour in front of the camera (seed_plane); only a clear verdict is used
     #     seed_fallback: true
+    #     # track_mode of the outline on a seed plane
+    #     seed_track_mode: 'steps'
     #     # seed_plane: Mahalanobis distance squared to the seed colour within which a pixel is path [1.0, 1000.0]
     #     seed_gate_d2: 16.0
     #     # rows narrower than this are not used in the fit [1.0, 1000.0]

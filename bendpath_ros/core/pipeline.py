@@ -552,7 +552,9 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
         # front of the camera; only a clear verdict replaces the earlier slope.
         seed = seed_plane(image, cfg.outline)
         if seed is not None:
-            seeded = outline_slope(image, seed, van.vp2, cfg.outline, cfg.slope)
+            seeded = outline_slope(image, seed, van.vp2,
+                                   replace(cfg.outline, track_mode=cfg.outline.seed_track_mode),
+                                   cfg.slope)
             if outline_decides(seeded, cfg.outline):
                 outline = seeded
     if planes and not outline_decides(outline, cfg.outline):
