@@ -481,32 +481,55 @@ def track_outlines(score: np.ndarray, near: EdgePlane, config: OutlineConfig | N
                    modes: tuple[str, ...] = ('steps', 'dp')) -> dict[str, PathTrack]:
     """Tracks of :func:`track_outline` for each of ``modes`` (``'steps'``, ``'dp'``)."""
     cfg = config or OutlineConfig()
+    start = _track_start(score, near, cfg)
+    return {m: _track_from(start, near, m, cfg) for m in modes}
+
+
+@dataclass(frozen=True)
+class _TrackStart:
+    """What both trackers start from: step responses, integral of the closed score, row 0."""
+
+    left_map: np.ndarray
+    right_map: np.ndarray
+    cs: np.ndarray
+    top: int
+    y0: int
+    edges: tuple[float, float]
+    drift: tuple[float, float]
+
+
+def _track_start(score: np.ndarray, near: EdgePlane, cfg: OutlineConfig) -> _TrackStart | None:
+    """Step responses and the first row's edges; None when that row has no path run."""
     h, w = score.shape
     y0 = int(np.clip(near.y_range[1], 1, h - 2))
-    empty = PathTrack(np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0, bool),
-                      'noinit')
     start = _start_interval(score, near, y0)
     if start is None:
-        return dict.fromkeys(modes, empty)
-    k = int(cfg.step_px)
+        return None
     visited = np.flatnonzero((score[:y0 + 1] > -_SCORE_CLIP).any(axis=1))
     top = int(visited[0]) if visited.size else 0
     band = score[top:y0 + 1]
-    left_map, right_map, _ = _step_maps(band, k)
+    left_map, right_map, _ = _step_maps(band, int(cfg.step_px))
     # "Path inside" is tested on a vertical closing of the score: it fills the dark gaps
     # between transverse planks (up to ``gap_rows`` rows) without moving the outline.
     closed = cv2.morphologyEx(band, cv2.MORPH_CLOSE, np.ones((int(cfg.gap_rows), 1), np.uint8))
     cs = np.zeros((closed.shape[0], w + 1), np.float32)
     np.cumsum(closed, axis=1, dtype=np.float32, out=cs[:, 1:])
-    lft, rgt = _start_edges(left_map[-1], right_map[-1], start, near, y0, cfg)
-    dl, dr = _start_drift(score, near, y0, (lft, rgt))
-    out = {}
-    if 'dp' in modes:
-        out['dp'] = _track_dp(left_map, right_map, cs, top, y0, lft, rgt, near, cfg)
-    if 'steps' in modes:
-        out['steps'] = _track_steps(left_map, right_map, cs, top, y0, (lft, rgt), (dl, dr),
-                                    cfg)
-    return out
+    edges = _start_edges(left_map[-1], right_map[-1], start, near, y0, cfg)
+    drift = _start_drift(score, near, y0, edges)
+    return _TrackStart(left_map, right_map, cs, top, y0, edges, drift)
+
+
+def _track_from(start: _TrackStart | None, near: EdgePlane, mode: str, cfg: OutlineConfig
+                ) -> PathTrack:
+    """Run the ``mode`` tracker (``'dp'`` or ``'steps'``) from ``start``."""
+    if start is None:
+        return PathTrack(np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0, bool),
+                         'noinit')
+    if mode == 'dp':
+        return _track_dp(start.left_map, start.right_map, start.cs, start.top, start.y0,
+                         *start.edges, near, cfg)
+    return _track_steps(start.left_map, start.right_map, start.cs, start.top, start.y0,
+                        start.edges, start.drift, cfg)
 
 
 def _track_steps(left_map: np.ndarray, right_map: np.ndarray, cs: np.ndarray, top: int,
@@ -954,9 +977,12 @@ def outline_slope(image: np.ndarray, near: EdgePlane, vp2: np.ndarray,
                   ) -> OutlineSlope:
     """Estimate the path-outline slope of a frame (module steps 1-4).
 
-    With :attr:`OutlineConfig.track_mode` ``'both'`` (default) the edges are tracked twice,
-    row by row and by dynamic programming, and each track gets its own verdict (profile
-    fit, crest test).  A crest is first dropped when the other track measured the path
+    With :attr:`OutlineConfig.track_mode` ``'both'`` (default) the edges are tracked row by
+    row first; a clear profile from that track stands.  Otherwise (no clear profile, or a
+    crest) they are tracked again by dynamic programming, each track with its own verdict
+    (profile fit, crest test), combined by :func:`combine_verdicts` (measured on seeds
+    7000-13000: the same sloped frames right as always running both, 6 ms less per plank
+    frame).  There a crest is first dropped when the other track measured the path
     beyond it (:attr:`OutlineConfig.veto_min` rows more than ``veto_rows`` above its end:
     a bend the other tracker followed).  Then: one deciding verdict is taken; two of the
     same sign give the DP one (its edges are the more accurate: median abs. error 1.1-1.5
@@ -997,15 +1023,22 @@ def outline_slope(image: np.ndarray, near: EdgePlane, vp2: np.ndarray,
         return OutlineSlope(None, 'none', 0.0, reason='no path / ground colour samples')
     if cfg.track_mode != 'both':
         return _verdict(track_outline(score, near, cfg), score, vp, vp2, f, c, cfg, scfg)
-    tracks = track_outlines(score, near, cfg)
-    a = _verdict(tracks['steps'], score, vp, vp2, f, c, cfg, scfg)
-    b = _verdict(tracks['dp'], score, vp, vp2, f, c, cfg, scfg)
+    start = _track_start(score, near, cfg)
+    a = _verdict(_track_from(start, near, 'steps', cfg), score, vp, vp2, f, c, cfg, scfg)
+    if a.kind == 'profile' and outline_decides(a, cfg):
+        return a            # a clear row-tracker profile stands; the DP is not needed
+    b = _verdict(_track_from(start, near, 'dp', cfg), score, vp, vp2, f, c, cfg, scfg)
     return combine_verdicts(a, b, cfg)
 
 
 def combine_verdicts(a: OutlineSlope, b: OutlineSlope, config: OutlineConfig | None = None
                      ) -> OutlineSlope:
-    """Combine the row tracker's verdict ``a`` and the DP tracker's ``b`` (see outline_slope)."""
+    """Combine the row tracker's verdict ``a`` and the DP tracker's ``b`` (see outline_slope).
+
+    A crest is dropped when the other track measured the path beyond it; then one deciding
+    verdict is taken, two of the same sign give ``b``, opposite signs the crest if just one
+    is a crest, else horizontal.
+    """
     cfg = config or OutlineConfig()
     a, b = _crest_vetoed(a, b, cfg), _crest_vetoed(b, a, cfg)
     da, dbb = outline_decides(a, cfg), outline_decides(b, cfg)
