@@ -66,31 +66,31 @@ track) the dominant slope of ``core.slope`` stands.
 Measured (``python -m bendpath_ros.evaluation.bending_slope --frames 200 --seed S``, sign
 right on frames with abs. slope > 3 deg / flat frames kept flat; in brackets the same
 command's no-outline baseline, then the previous release with the row tracker only):
-S = 7000: 0.955 (0.691, 0.918) / 0.903 (0.889); 9000: 0.898 (0.556, 0.852) / 0.900 (0.817);
-11000: 0.920 (0.625, 0.875) / 0.889 (0.926); 13000: 0.930 (0.605, 0.842) / 0.862 (0.914);
-15000: 0.889 (0.538, 0.812) / 0.935 (0.887); 17000: 0.909 (0.645, 0.873) / 0.875 (0.922);
-all 1200 frames (671 sloped, 370 flat) 0.917 (0.609, 0.861) / 0.895 (0.892).  Seeds 7000
+S = 7000: 0.945 (0.691, 0.918) / 0.903 (0.889); 9000: 0.907 (0.556, 0.852) / 0.900 (0.817);
+11000: 0.920 (0.625, 0.875) / 0.870 (0.926); 13000: 0.930 (0.605, 0.842) / 0.879 (0.914);
+15000: 0.889 (0.538, 0.812) / 0.919 (0.887); 17000: 0.909 (0.645, 0.873) / 0.875 (0.922);
+all 1200 frames (671 sloped, 370 flat) 0.917 (0.609, 0.861) / 0.892 (0.892).  Seeds 7000
 and 9000 were used to develop the thresholds, 11000 and 13000 also for the choices of the
 second tracker, 15000 and 17000 only to measure.  Median abs. error on the sloped frames
-1.1-1.5 deg (1.4-2.0 with the row tracker alone, 3.0-4.1 without the outline).  Where the
+1.1-1.6 deg (1.4-2.0 with the row tracker alone, 3.0-4.1 without the outline).  Where the
 outline decides it is right on 0.96-1.00 (0.979 of 582) sloped frames; the others are
 mostly down-slopes (a crest whose track is lost early or whose end looks like a far bend),
 bends turning the path out of the tracked window, far sections only a few rows high and a
 wrong near plane.
-Cost at 640x480: about 20 ms per plank frame with both trackers (``bending_timing``:
-``bending`` 37.7 -> 50.7 ms median in one run; the DP about 12 ms of it), on forest trails
-(seeded) about 9 ms (``auto`` 40.8 -> 49.7 ms).  Tried and not kept (same harness):
-the colour model at full resolution (no better, 4 ms slower), a vertical closing of the
-score for the edge steps (flat frames kept flat -0.05 to -0.13), a crest test that rejects
-path pixels beside the end (-0.01 to -0.03), a check that the near width line vanishes near
-the board plane's horizon (-0.02), leaving the track's last rows out of the fit (-0.01 to
--0.04); with the DP tracker: a row tracker that holds an edge widening the path, or one
-that takes each row's best-scoring interval (both lost more sloped frames than they
-fixed), cutting the track where it widens upwards (no change), the DP on row pairs (2x
-faster, 5 more sloped frames wrong), a 10 deg "steep rise" verdict for far lines that do
-not narrow (wrong on 5 of 6 frames it fired on), a flat verdict for long straight profiles
-(+2 to +6 flat frames for -1 to -5 sloped ones), the seed plane also for weak board-plane
-outlines (-7 flat frames for +1 sloped).
+Cost at 640x480: about 8 ms per plank frame when the row tracker's profile is clear, 20 ms
+when the DP runs too (``bending_timing``: ``bending`` 38.1 -> 40.2 ms median, p95 50.8 ->
+61.4, in one run), on forest trails (seeded) about 8 ms (``auto`` 41.8 -> 49.1 ms).
+Tried and not kept (same harness): the colour model at full resolution (no better, 4 ms
+slower), a vertical closing of the score for the edge steps (flat frames kept flat -0.05 to
+-0.13), a crest test that rejects path pixels beside the end (-0.01 to -0.03), a check that
+the near width line vanishes near the board plane's horizon (-0.02), leaving the track's
+last rows out of the fit (-0.01 to -0.04); with the DP tracker: a row tracker that holds an
+edge widening the path, or one that takes each row's best-scoring interval (both lost more
+sloped frames than they fixed), cutting the track where it widens upwards (no change), the
+DP on row pairs (2x faster, 5 more sloped frames wrong), a 10 deg "steep rise" verdict for
+far lines that do not narrow (wrong on 5 of 6 frames it fired on), a flat verdict for long
+straight profiles (+2 to +6 flat frames for -1 to -5 sloped ones), the seed plane also for
+weak board-plane outlines (-7 flat frames for +1 sloped).
 """
 
 from __future__ import annotations
