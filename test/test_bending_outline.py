@@ -344,3 +344,26 @@ def test_combine_verdicts_rules():
     assert combine_verdicts(crest, up).kind == 'crest'
     assert combine_verdicts(weak, down).slope_rad == -0.06        # only one decides
     assert combine_verdicts(up, weak).slope_rad == 0.08
+
+
+@pytest.mark.parametrize('seed', [13148, 11109])
+def test_without_a_board_plane_the_seeded_outline_decides(seed):
+    # generated frames whose boards give no near plane (random_spec(13148): +10.5 deg from
+    # far away; 11109: the crest of a -5.6 deg down-slope): the outline seeded from the
+    # colour in front of the camera gives the right sign; without it only the vanishing
+    # points remain, which miss it
+    from bendpath_ros.core.pipeline import PipelineConfig, slope_source, understand
+    from bendpath_ros.core.synthetic import random_spec, render_scene
+    scene = render_scene(random_spec(seed))
+    res = understand(scene.image, 'bending')
+    assert res.details['board_planes'] == []
+    assert slope_source(res).startswith('outline')
+    assert np.sign(res.slope_rad) == np.sign(scene.slope_rad)
+    assert abs(res.slope_rad) > SlopeConfig().dead_band_rad
+    base = PipelineConfig()
+    off = replace(base, outline=replace(base.outline, seed_fallback=False))
+    res_off = understand(scene.image, 'bending', off)
+    assert not slope_source(res_off).startswith('outline')
+    g_off = res_off.slope_rad or 0.0
+    assert not (np.sign(g_off) == np.sign(scene.slope_rad)
+                and abs(g_off) > SlopeConfig().dead_band_rad)
