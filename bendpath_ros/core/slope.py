@@ -1129,6 +1129,30 @@ def _path_colours(image: np.ndarray, near: EdgePlane, y_a: float, cfg: SlopeConf
     return img, c_path, c_ground
 
 
+def _path_like_rows(image: np.ndarray, near: EdgePlane, y_a: float,
+                    fracs: tuple[float, float], cfg: SlopeConfig
+                    ) -> tuple[np.ndarray, np.ndarray] | None:
+    """Which pixels of the rows ``y_h + f (y_a - y_h)``, ``f`` in ``fracs``, look like path.
+
+    ``y_h`` is the near plane's vanishing row; a pixel is path-like when it is nearer the
+    path colour of :func:`_path_colours` than the ground colour.  Returns ``(like, rows)``
+    (``(R, W)`` bool, ``(R,)`` int) or None without colour contrast or when the rows fall
+    outside the image.
+    """
+    ref = _path_colours(image, near, y_a, cfg)
+    if ref is None:
+        return None
+    img, c_path, c_ground = ref
+    y_h = float(near.vp[1] / near.vp[2])
+    r0 = int(np.ceil(y_h + fracs[0] * (y_a - y_h)))
+    r1 = int(np.floor(y_h + fracs[1] * (y_a - y_h)))
+    if not 0 <= r0 <= r1 < img.shape[0]:
+        return None
+    probe = img[r0:r1 + 1]
+    like = np.linalg.norm(probe - c_path, axis=2) < np.linalg.norm(probe - c_ground, axis=2)
+    return like, np.arange(r0, r1 + 1)
+
+
 def path_above_horizon(image: np.ndarray, near: EdgePlane, y_a: float,
                        config: SlopeConfig | None = None) -> float | None:
     """Path-coloured pixels per row just above the near plane's vanishing row.
@@ -1150,23 +1174,15 @@ def path_above_horizon(image: np.ndarray, near: EdgePlane, y_a: float,
         contrast or rows, or when over half the rows are background (no evidence).
     """
     cfg = config or SlopeConfig()
-    ref = _path_colours(image, near, y_a, cfg)
-    if ref is None:
-        return None
-    img, c_path, c_ground = ref
-    h, w = img.shape[0], img.shape[1]
-    y_h = float(near.vp[1] / near.vp[2])
-    x_h = float(near.vp[0] / near.vp[2])
     lo, hi = cfg.rise_probe_rows
-    r0 = int(np.ceil(y_h - hi * (y_a - y_h)))
-    r1 = int(np.floor(y_h - lo * (y_a - y_h)))
-    if not 0 <= r0 <= r1 < h:
+    probed = _path_like_rows(image, near, y_a, (-hi, -lo), cfg)
+    if probed is None:
         return None
-    dx = np.abs(np.arange(w, dtype=np.float64) - x_h)
+    like, _ = probed
+    w = like.shape[1]
+    dx = np.abs(np.arange(w, dtype=np.float64) - float(near.vp[0] / near.vp[2]))
     win = dx <= cfg.width_lateral_frac * w
     out = dx > 2.0 * cfg.width_lateral_frac * w
-    probe = img[r0:r1 + 1]
-    like = (np.linalg.norm(probe - c_path, axis=2) < np.linalg.norm(probe - c_ground, axis=2))
     # A row coloured like the path far outside the window too is background (haze, a
     # treeline band), not the path: such rows are no evidence either way.
     local = like[:, out].mean(axis=1) < 0.5 if out.any() else np.ones(like.shape[0], bool)
@@ -1222,30 +1238,20 @@ def path_coverage(image: np.ndarray, near: EdgePlane, y_a: float,
         :attr:`SlopeConfig.crest_min_contrast` or the rows are degenerate (no evidence).
     """
     cfg = config or SlopeConfig()
-    ref = _path_colours(image, near, y_a, cfg)
-    if ref is None:
+    probed = _path_like_rows(image, near, y_a, cfg.crest_probe_rows, cfg)
+    if probed is None:
         return None
-    img, c_path, c_ground = ref
-    h, w = img.shape[0], img.shape[1]
-    y_h = float(near.vp[1] / near.vp[2])
-    lo, hi = cfg.crest_probe_rows
-    r0 = int(np.ceil(y_h + lo * (y_a - y_h)))
-    r1 = int(np.floor(y_h + hi * (y_a - y_h)))
-    if not 0 <= r0 <= r1 < h:
-        return None
+    like, rows = probed
+    w = like.shape[1]
     cols = np.arange(w, dtype=np.float64)
     # Probed rows above y_a: the predicted path and the lateral window around it.
-    yp = np.arange(r0, r1 + 1, dtype=np.float64)
+    yp = rows.astype(np.float64)
     xl, xr = _edge_x(near.left, yp), _edge_x(near.right, yp)
     pw = np.maximum(xr - xl, 1.0)
     half = 0.5 * pw + cfg.width_lateral_frac * w
     xc = 0.5 * (xl + xr)
     win = np.abs(cols[None, :] - xc[:, None]) <= half[:, None]
-    probe = img[yp.astype(np.int64)]
-    d_path = np.linalg.norm(probe - c_path, axis=2)
-    d_ground = np.linalg.norm(probe - c_ground, axis=2)
-    like = win & (d_path < d_ground)
-    return float(np.median(like.sum(axis=1) / pw))
+    return float(np.median((like & win).sum(axis=1) / pw))
 
 
 def far_band_segments(image: np.ndarray, near: EdgePlane, config: SlopeConfig | None = None
