@@ -25,9 +25,9 @@ import cv2
 import numpy as np
 
 __all__ = [
-    'LineConfig', 'detect_segments', 'prepare_grey', 'segment_midpoints', 'segment_lengths',
-    'segment_directions', 'segment_angles', 'segments_to_lines', 'intersect_lines',
-    'normalize_points', 'projection_angle', 'filter_segments',
+    'LineConfig', 'detect_segments', 'prepare_grey', 'prepare_bgr', 'segment_midpoints',
+    'segment_lengths', 'segment_directions', 'segment_angles', 'segments_to_lines',
+    'intersect_lines', 'normalize_points', 'projection_angle', 'filter_segments',
 ]
 
 
@@ -152,6 +152,32 @@ def _as_segments(raw) -> np.ndarray:
     if arr.size == 0:
         return np.zeros((0, 4))
     return arr.reshape(-1, 4)
+
+
+def prepare_bgr(image: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Convert any supported image to contiguous 3-channel BGR uint8 and tell if it had colour.
+
+    Grey and single-channel images are expanded, BGRA loses alpha; dtypes other than uint8
+    (uint16, float, bool, ...) are scaled by 255 / max (NaN/inf become 0).  Returns
+    ``(bgr, has_colour)``; raises ``ValueError`` for an unsupported shape or an empty image.
+    """
+    img = np.asarray(image)
+    if img.ndim == 3 and img.shape[2] == 1:
+        img = img[:, :, 0]
+    if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] not in (3, 4)):
+        raise ValueError(f'expected an HxW, HxWx3 or HxWx4 image, got shape {img.shape}')
+    if img.shape[0] < 1 or img.shape[1] < 1:
+        raise ValueError(f'expected a non-empty image, got shape {img.shape}')
+    if img.dtype != np.uint8:
+        f = np.nan_to_num(img.astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
+        hi = float(f.max()) if f.size else 0.0
+        img = (f * (255.0 / hi)).clip(0, 255).astype(np.uint8) if hi > 0 else f.astype(
+            np.uint8)
+    if img.ndim == 2:
+        return cv2.cvtColor(img, cv2.COLOR_GRAY2BGR), False
+    if img.shape[2] == 4:
+        img = cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
+    return np.ascontiguousarray(img), True
 
 
 def prepare_grey(image: np.ndarray) -> np.ndarray:

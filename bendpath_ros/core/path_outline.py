@@ -102,6 +102,7 @@ import cv2
 import numpy as np
 
 from bendpath_ros.core._config import param
+from bendpath_ros.core.lines import prepare_bgr
 from bendpath_ros.core.slope import (
     DominantSlope,
     EdgePlane,
@@ -272,22 +273,6 @@ class OutlineSlope:
     reason: str = ''
 
 
-def _bgr8(image: np.ndarray) -> np.ndarray:
-    """``image`` as 3-channel uint8 (grey expanded; other depths, bool included, rescaled)."""
-    img = np.asarray(image)
-    if img.dtype != np.uint8:
-        img = img.astype(np.float32)
-        img = cv2.convertScaleAbs(img, alpha=255.0 / max(float(np.nanmax(img)), 1e-6)
-                                  if img.size and np.isfinite(img).any() else 1.0)
-    if img.ndim == 2:
-        img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
-    elif img.ndim == 3 and img.shape[2] == 1:
-        img = cv2.cvtColor(img[..., 0], cv2.COLOR_GRAY2BGR)
-    elif img.ndim == 3 and img.shape[2] == 4:
-        img = cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
-    return img
-
-
 def _gaussian(x: np.ndarray, cap: int = 4000) -> tuple[np.ndarray, np.ndarray, float]:
     x = x[::max(1, x.shape[0] // cap)]
     mu = x.mean(axis=0)
@@ -314,7 +299,7 @@ def path_score(image: np.ndarray, near: EdgePlane, config: OutlineConfig | None 
     sample has fewer than 20 pixels.
     """
     cfg = config or OutlineConfig()
-    img = _bgr8(image)
+    img = prepare_bgr(image)[0]
     h, w = img.shape[:2]
     # Rows the track can reach: from a third of the height above the near horizon down.
     top = 0
@@ -1106,11 +1091,11 @@ def seed_plane(image: np.ndarray, config: OutlineConfig | None = None) -> EdgePl
     the vanishing point is not above the rows.
     """
     cfg = config or OutlineConfig()
-    img = _bgr8(image)
+    if np.ndim(image) < 2 or min(np.shape(image)[:2]) < 32:
+        return None
+    img = prepare_bgr(image)[0]
     h, w = img.shape[:2]
     y_lo = int(0.72 * h)
-    if h < 32 or w < 32:
-        return None
     # on the image halved (pyrDown also blurs): pixel (i, j) covers full-resolution
     # (y_lo + 2 i + 0.5, 2 j + 0.5)
     lab = cv2.cvtColor(cv2.pyrDown(img[y_lo:]), cv2.COLOR_BGR2Lab).astype(np.float32)

@@ -51,7 +51,7 @@ from bendpath_ros.core.forest.road import (
 )
 from bendpath_ros.core.forest.road_vp import RoadVPConfig, road_vanishing_point
 from bendpath_ros.core.forest.trunks import TrunkConfig, find_trunk_pairs
-from bendpath_ros.core.lines import LineConfig, detect_segments
+from bendpath_ros.core.lines import LineConfig, detect_segments, prepare_bgr
 from bendpath_ros.core.types import Label, SceneUnderstanding, Surface, VanishingPoints
 from bendpath_ros.core.vanishing import VanishingConfig, estimate_vanishing_points
 
@@ -115,27 +115,6 @@ class ForestConfig:
         if not 0.0 <= lo <= hi <= 1.0:
             raise ValueError(f'horizon_band must satisfy 0 <= lo <= hi <= 1, got '
                              f'{self.horizon_band}')
-
-
-def _as_bgr_uint8(image: np.ndarray) -> tuple[np.ndarray, bool]:
-    """Validate an image and return (BGR uint8 copy, has_colour); raise ValueError."""
-    img = np.asarray(image)
-    if img.ndim == 3 and img.shape[2] == 1:
-        img = img[:, :, 0]
-    if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] not in (3, 4)):
-        raise ValueError(f'expected an HxW, HxWx3 or HxWx4 image, got shape {img.shape}')
-    if img.shape[0] < 1 or img.shape[1] < 1:
-        raise ValueError(f'expected a non-empty image, got shape {img.shape}')
-    if img.dtype != np.uint8:
-        f = np.nan_to_num(img.astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
-        hi = float(f.max()) if f.size else 0.0
-        img = (f * (255.0 / hi)).clip(0, 255).astype(np.uint8) if hi > 0 else f.astype(
-            np.uint8)
-    if img.ndim == 2:
-        return cv2.cvtColor(img, cv2.COLOR_GRAY2BGR), False
-    if img.shape[2] == 4:
-        img = cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
-    return np.ascontiguousarray(img), True
 
 
 def _manhattan_p1(segments: np.ndarray, shape: tuple[int, int],
@@ -203,7 +182,7 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
     clock = _Clock()
     tick = clock.lap
 
-    bgr, has_colour = _as_bgr_uint8(image)
+    bgr, has_colour = prepare_bgr(image)
     big_h, big_w = bgr.shape[:2]
     scale = min(1.0, cfg.work_width / big_w)
     w = max(8, int(round(big_w * scale)))
