@@ -7,6 +7,7 @@ run-time parameters; filter mode: the planner's cmd_vel adjusted; SIGINT exits 0
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -55,12 +56,16 @@ class Rig:
             60, 'advise to match', self.node)
         self.full_name = f'{name}/{name}'
 
-    def slopes(self, values, confidence: float = 1.0) -> None:
+    def slopes(self, values, confidence: float = 1.0, resend_s: float | None = None) -> None:
         """Publish slopes (stamps advance by 1/RATE), waiting for the answer to each.
 
         Advisory mode answers with a TwistStamped carrying the slope's stamp; filter mode
         with a motion.  (After a timeout the node also publishes on its own: the stamp
-        tells the answers apart.)
+        tells the answers apart.)  With ``resend_s`` a slope not answered within that many
+        seconds is published again (same stamp), for 20 s in all: discovery is matched
+        from each side on its own, so the first messages after the probe sees the node's
+        publishers can still be lost (volatile QoS) -- the warm-up resends, the tests
+        after it do not.
         """
         for g in values:
             self.t += 1.0 / RATE
@@ -70,19 +75,34 @@ class Rig:
             msg.vector.x, msg.vector.y, msg.vector.z = float(g), float(confidence), float(g)
             stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
             count = len(self.motion)
-            self.slope_pub.publish(msg)
             if self.advisory:
-                self.probe.spin_until(
-                    lambda s=stamp: any((a.header.stamp.sec, a.header.stamp.nanosec) == s
-                                        for a in self.advice[-5:]), 20,
-                    f'advice for the slope of {stamp}', self.node)
+                def answered(s=stamp):
+                    return any((a.header.stamp.sec, a.header.stamp.nanosec) == s
+                               for a in self.advice[-5:])
+            else:
+                def answered(c=count):
+                    return len(self.motion) > c
+            self._publish_until(msg, answered, resend_s, f'answer to the slope of {stamp}')
             self.probe.spin_until(lambda c=count: len(self.motion) > c, 20,
                                   'motion for a slope', self.node)
+
+    def _publish_until(self, msg, answered, resend_s: float | None, what: str) -> None:
+        """Publish ``msg`` and spin until ``answered()``, resending every ``resend_s``."""
+        deadline = time.monotonic() + 20.0
+        while True:
+            self.slope_pub.publish(msg)
+            wait = 20.0 if resend_s is None else min(resend_s, deadline - time.monotonic())
+            try:
+                self.probe.spin_until(answered, max(wait, 0.0), what, self.node)
+                return
+            except AssertionError:
+                if resend_s is None or time.monotonic() >= deadline or not self.node.alive():
+                    raise
 
     def warm_up(self) -> None:
         """Send flat slopes until the node is out of its start-up fail-safe."""
         for _ in range(10):
-            self.slopes([0.0])
+            self.slopes([0.0], resend_s=2.0)
             if self.motion[-1].data == 'maintain':
                 return
         raise AssertionError('advise did not leave its start-up fail-safe')
