@@ -392,3 +392,29 @@ def test_an_up_slope_must_show_its_path_above_the_near_horizon(rise_deg):
     else:
         assert above < SlopeConfig().rise_min_px
         assert kept.slope_rad == 0.0 and kept.motion == 'maintain'
+
+
+def test_slope_harness_lists_exactly_the_wrong_frames(capsys):
+    from bendpath_ros.evaluation.bending_slope import _print_misses
+
+    def row(seed, true_deg, est_deg):
+        est = None if est_deg is None else np.deg2rad(est_deg)
+        return (np.deg2rad(true_deg), {'rays': est}, 'rails', True, False, 'profile', seed, '')
+    db = np.deg2rad(1.0)
+    rows = [row(1, 5.0, 4.0), row(2, 5.0, -4.0), row(3, -6.0, 0.5), row(4, 0.0, 0.4),
+            row(5, 0.0, -2.0), row(6, 2.0, -5.0), row(7, 8.0, None)]
+    _print_misses(rows, db)
+    listed = {int(line.split('|')[1]) for line in capsys.readouterr().out.splitlines()
+              if line.startswith('| ') and line.split('|')[1].strip().isdigit()}
+    # wrong sign, inside the dead band on a slope, flat not kept flat, no estimate;
+    # a 1-3 deg frame (seed 6) is neither sloped nor flat
+    assert listed == {2, 3, 5, 7}
+
+
+def test_slope_harness_is_the_same_in_parallel(capsys):
+    from bendpath_ros.evaluation.bending_slope import main
+
+    main(['--frames', '2', '--seed', '7000'])
+    serial = capsys.readouterr().out
+    main(['--frames', '2', '--seed', '7000', '--jobs', '2'])
+    assert capsys.readouterr().out == serial and '| rays | all > 3 |' in serial

@@ -91,6 +91,19 @@ DP on row pairs (2x faster, 5 more sloped frames wrong), a 10 deg "steep rise" v
 far lines that do not narrow (wrong on 5 of 6 frames it fired on), a flat verdict for long
 straight profiles (+2 to +6 flat frames for -1 to -5 sloped ones), the seed plane also for
 weak board-plane outlines (-7 flat frames for +1 sloped).
+Measured on all 1200 frames of the six banks (615 of 671 sloped right, 330 of 370 flat kept
+flat; ``bending_slope --misses`` lists the others) and not kept: the crest depth measured
+from the board plane's vanishing row where it is higher than the width line's (617 / 328),
+``crest_min_drop_frac`` 0.075 or 0.065 (620 / 323, 621 / 321); far straight edges fitted
+beyond the track's end, which found no step evidence there (612 / 326); a fourth colour
+feature, the log ratio of vertical to horizontal gradient energy (planks are horizontal
+lines; 607 / 300: the blurred feature widens the path); per-row re-centring of the score
+above the board plane by its 30th-45th percentile (617-618 / 329-331) or by the midpoint of
+the row's maximum and median (614 / 333); a second colour model learned from the track's
+far third for the rows above it (619 / 315).  What they show: on most of the remaining
+misses the colour model learned near the camera no longer separates path from ground at
+10-15 m (the score of both drifts towards zero), so the track ends early and the rows
+above its end look like no path -- the same cause makes flat paths end like crests.
 """
 
 from __future__ import annotations

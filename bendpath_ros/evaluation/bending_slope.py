@@ -11,7 +11,10 @@ with |true slope| > 3 deg; an estimate inside the dead band counts as no sign) a
 median absolute error in degrees.  A second table splits the sign accuracy by scene kind
 (fence style, kerb boards, bend), a third by the verdict of the outline stage
 (``details['outline_slope']``: a clear profile, a crest, a weak profile left to the
-board-width stage, no outline) with the flat frames kept flat.
+board-width stage, no outline) with the flat frames kept flat.  ``--misses`` lists every
+sloped frame whose sign is wrong and every flat frame not kept flat (seed, truth, estimate,
+verdict, scene), the list to start from when working on the estimator; ``--jobs N`` runs
+the frames in N processes (same numbers, each process single-threaded).
 """
 
 from __future__ import annotations
@@ -24,35 +27,76 @@ import numpy as np
 RANGES = ((0.0, 1.0), (1.0, 3.0), (3.0, 6.0), (6.0, 9.0), (9.0, 90.0))
 
 
-def main(argv=None) -> int:
-    """Print the slope tables."""
+def _configs():
+    from bendpath_ros.core.pipeline import PipelineConfig
+    base = PipelineConfig()
+    configs = {m: replace(base, slope=replace(base.slope, method=m)) for m in ('rays', 'eq33')}
+    configs['rays, no outline'] = replace(base, outline=replace(base.outline, enabled=False))
+    return configs
+
+
+def evaluate_frame(seed: int) -> tuple:
+    """Understand ``random_spec(seed)`` with every estimator of :func:`_configs`.
+
+    Returns ``(true slope, {estimator: G or None}, fence style, kerb?, bend?, outline
+    verdict, seed, outline reason)``.
+    """
     import cv2
 
     from bendpath_ros.core.path_outline import outline_decides
-    from bendpath_ros.core.pipeline import PipelineConfig, understand
-    from bendpath_ros.core.slope import SlopeConfig, motion_for_slope
+    from bendpath_ros.core.pipeline import understand
     from bendpath_ros.core.synthetic import random_spec, render_scene
+
+    cv2.setNumThreads(1)
+    sc = render_scene(random_spec(seed))
+    res = {m: understand(sc.image, 'bending', c) for m, c in _configs().items()}
+    est = {m: r.slope_rad for m, r in res.items()}
+    out = res['rays'].details.get('outline_slope')
+    verdict = ('no board plane' if out is None else out.kind if outline_decides(out)
+               else 'weak profile' if out.profile is not None else 'no outline')
+    s = sc.spec
+    return (sc.slope_rad, est, s.fence_style, s.kerb_width_m > 0, s.bend_curvature != 0.0,
+            verdict, int(seed), '' if out is None else out.reason)
+
+
+def _frames(seeds: list[int], jobs: int) -> list[tuple]:
+    if jobs <= 1:
+        return [evaluate_frame(s) for s in seeds]
+    import multiprocessing
+
+    with multiprocessing.get_context('spawn').Pool(jobs) as pool:
+        return pool.map(evaluate_frame, seeds, chunksize=4)
+
+
+def _print_misses(rows: list[tuple], db: float) -> None:
+    print('| seed | true slope (deg) | estimate (deg) | outline verdict | reason | scene |')
+    print('|---|---|---|---|---|---|')
+    for r in sorted(rows, key=lambda r: r[0]):
+        t, g = np.rad2deg(r[0]), r[1]['rays']
+        e = 0.0 if g is None or abs(g) <= db else float(np.rad2deg(g))
+        wrong = (abs(t) > 3.0 and np.sign(e) != np.sign(t)) or (abs(t) < 1.0 and e != 0.0)
+        if wrong:
+            shown = '-' if g is None else f'{np.rad2deg(g):+.1f}'
+            print(f'| {r[6]} | {t:+.1f} | {shown} | {r[5]} | {r[7] or "-"} | {r[2]}, '
+                  f'{"kerb" if r[3] else "no kerb"}, {"bend" if r[4] else "straight"} |')
+
+
+def main(argv=None) -> int:
+    """Print the slope tables."""
+    from bendpath_ros.core.slope import SlopeConfig, motion_for_slope
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--frames', type=int, default=200)
     p.add_argument('--seed', type=int, default=7000)
+    p.add_argument('--jobs', type=int, default=1, help='processes (default 1)')
+    p.add_argument('--misses', action='store_true',
+                   help='also list the wrong sloped frames and the flat frames not kept flat')
     args = p.parse_args(argv)
-    cv2.setNumThreads(1)
-    base = PipelineConfig()
-    configs = {m: replace(base, slope=replace(base.slope, method=m)) for m in ('rays', 'eq33')}
-    configs['rays, no outline'] = replace(base, outline=replace(base.outline, enabled=False))
+    if args.frames < 1 or args.jobs < 1:
+        p.error('--frames and --jobs must be >= 1')
+    configs = _configs()
     db = SlopeConfig().dead_band_rad
-    rows = []
-    for i in range(args.frames):
-        sc = render_scene(random_spec(args.seed + i))
-        res = {m: understand(sc.image, 'bending', c) for m, c in configs.items()}
-        est = {m: r.slope_rad for m, r in res.items()}
-        out = res['rays'].details.get('outline_slope')
-        verdict = ('no board plane' if out is None else out.kind if outline_decides(out)
-                   else 'weak profile' if out.profile is not None else 'no outline')
-        s = sc.spec
-        rows.append((sc.slope_rad, est, s.fence_style, s.kerb_width_m > 0,
-                     s.bend_curvature != 0.0, verdict))
+    rows = _frames([args.seed + i for i in range(args.frames)], args.jobs)
     true = np.rad2deg([r[0] for r in rows])
     print(f'{args.frames} generated frames (random_spec({args.seed} + i)), dead band '
           f'{np.rad2deg(db):.1f} deg')
@@ -104,6 +148,9 @@ def main(argv=None) -> int:
             kf = f'{kept[sel & flat].mean():.3f}' if (sel & flat).any() else '-'
             print(f'| {kind} | {sel.sum()} | {(sel & big).sum()} | {sg} | {(sel & flat).sum()} '
                   f'| {kf} |')
+    if args.misses:
+        print()
+        _print_misses(rows, db)
     return 0
 
 
