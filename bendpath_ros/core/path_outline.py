@@ -100,7 +100,9 @@ feature, the log ratio of vertical to horizontal gradient energy (planks are hor
 lines; 607 / 300: the blurred feature widens the path); per-row re-centring of the score
 above the board plane by its 30th-45th percentile (617-618 / 329-331) or by the midpoint of
 the row's maximum and median (614 / 333); a second colour model learned from the track's
-far third for the rows above it (619 / 315).  What they show: on most of the remaining
+far third for the rows above it (619 / 315); Gaussian means linear in the row below the
+horizon, fitted on the board plane's rows (611 / 327; the ground's alone 606 / 319).
+What they show: on most of the remaining
 misses the colour model learned near the camera no longer separates path from ground at
 10-15 m (the score of both drifts towards zero), so the track ends early and the rows
 above its end look like no path -- the same cause makes flat paths end like crests.
