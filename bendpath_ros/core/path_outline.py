@@ -101,7 +101,9 @@ lines; 607 / 300: the blurred feature widens the path); per-row re-centring of t
 above the board plane by its 30th-45th percentile (617-618 / 329-331) or by the midpoint of
 the row's maximum and median (614 / 333); a second colour model learned from the track's
 far third for the rows above it (619 / 315); Gaussian means linear in the row below the
-horizon, fitted on the board plane's rows (611 / 327; the ground's alone 606 / 319).
+horizon, fitted on the board plane's rows (611 / 327; the ground's alone 606 / 319);
+edge steps also where the score only rises by 4 between boxes neither clearly path nor
+ground (610 / 311).
 What they show: on most of the remaining
 misses the colour model learned near the camera no longer separates path from ground at
 10-15 m (the score of both drifts towards zero), so the track ends early and the rows
