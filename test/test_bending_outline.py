@@ -20,6 +20,7 @@ from bendpath_ros.core.path_outline import (
     _hinge_fit,
     choose_slope,
     combine_verdicts,
+    far_section_polygon,
     fit_width_profile,
     outline_slope,
     path_score,
@@ -367,3 +368,50 @@ def test_without_a_board_plane_the_seeded_outline_decides(seed):
     g_off = res_off.slope_rad or 0.0
     assert not (np.sign(g_off) == np.sign(scene.slope_rad)
                 and abs(g_off) > SlopeConfig().dead_band_rad)
+
+
+def _fill(poly, shape=(H, W)):
+    m = np.zeros(shape, np.uint8)
+    cv2.fillPoly(m, [np.round(poly).astype(np.int32)], 1)
+    return m.astype(bool)
+
+
+def test_far_section_polygon_covers_the_far_plane():
+    img, near = _draw(y_break=300.0, y_psi=160.0)
+    out = outline_slope(img, near, VP2)
+    poly = far_section_polygon(out)
+    assert poly is not None and poly.shape[1] == 2
+    assert poly[:, 1].max() <= 300.0 + 12.0 and poly[:, 1].min() < 250.0
+    rows = np.arange(H, dtype=float)
+    bl, br = _edges(300.0, Y_HORIZON, H - 1.0, HALF_BOTTOM)
+    far_l, far_r = _edges(rows, 160.0, 300.0, (br - bl) / 2.0)
+    cols = np.arange(W, dtype=float)[None, :]
+    lo, hi = poly[:, 1].min(), poly[:, 1].max()
+    want = ((cols >= far_l[:, None]) & (cols <= far_r[:, None])
+            & (rows[:, None] >= lo) & (rows[:, None] <= hi))
+    got = _fill(poly)
+    assert (got & want).sum() / (got | want).sum() > 0.85
+
+
+def test_far_section_polygon_is_in_full_image_pixels():
+    img, near = _draw(y_break=300.0, y_psi=160.0)
+    big = cv2.resize(img, (2 * W, 2 * H), interpolation=cv2.INTER_NEAREST)
+    big_plane = EdgePlane(near.vp * [2, 2, 1.0], near.left * [1, 1, 2], near.right * [1, 1, 2],
+                          8, 8, (near.y_range[0] * 2, near.y_range[1] * 2))
+    small = far_section_polygon(outline_slope(img, near, VP2))
+    large = far_section_polygon(outline_slope(big, big_plane, VP2, OutlineConfig(max_rows=H)))
+    assert large[:, 1].max() == pytest.approx(2 * small[:, 1].max(), abs=4.0)
+    assert large[:, 1].min() == pytest.approx(2 * small[:, 1].min(), abs=4.0)
+
+
+def test_no_far_section_without_a_deciding_profile():
+    track = PathTrack(np.arange(400, 350, -1), np.full(50, 200.0), np.full(50, 400.0),
+                      np.zeros(50, bool), 'lost')
+    prof = replace(_profile(), break_row=380.0)
+    strong = OutlineSlope(0.08, 'profile', 50.0, track, prof)
+    assert far_section_polygon(strong).shape == (2 * 30, 2)     # rows 380 .. 351
+    assert far_section_polygon(replace(strong, kind='crest')) is None
+    assert far_section_polygon(replace(strong, profile=_profile(far_rows=2))) is None
+    assert far_section_polygon(replace(strong, slope_rad=0.0, reason='trackers disagree')) is None
+    assert far_section_polygon(replace(strong, profile=replace(prof, break_row=352.0))) is None
+    assert far_section_polygon(None) is None

@@ -145,3 +145,25 @@ def test_segment_cli_masks_overlay_json_and_bad_file(tmp_path, scenes, capsys):
     assert all({'kind', 'polygon', 'slope', 'quad_3d'} <= set(s) for s in entry['surfaces'])
     # All inputs good -> status 0.
     assert cli_main(['segment', str(good), '--out', str(out), '--method', 'bending']) == 0
+
+
+def test_the_outline_far_plane_is_a_bending_surface_with_the_frame_slope(scenes, results):
+    # Where a width profile decides (the up-slopes here), its far plane is the last surface:
+    # kind 'bending', the frame's G, on the true path, its 3D far edge raised (Eq. 49-53).
+    for seed in SEEDS:
+        sc, r = scenes[(seed, 10.0)], results[(seed, 10.0)]
+        assert r.details['outline_slope'].kind == 'profile'
+        far = r.surfaces[-1]
+        assert far.kind == 'bending' and far.label == Label.BENDING_SURFACE
+        assert far.slope_rad == pytest.approx(r.slope_rad)
+        fill = np.zeros(sc.mask.shape, np.uint8)
+        cv2.fillPoly(fill, [np.round(far.polygon).astype(np.int32)], 1)
+        on_path = np.isin(sc.mask[fill > 0], (Label.PATH_FLOOR, Label.BENDING_SURFACE))
+        assert on_path.mean() > 0.85, (seed, on_path.mean())
+        near_y, far_y = far.quad_3d[0, 1], far.quad_3d[1, 1]     # y down: far edge higher
+        assert far_y < near_y
+    for seed in SEEDS:       # flat frames: no sloped far plane is reported
+        r = results[(seed, 0.0)]
+        assert all(s.slope_rad is None or abs(s.slope_rad) <= np.deg2rad(2.0)
+                   for s in r.surfaces if s.kind == 'bending'
+                   and s.support == r.details['outline_slope'].support)

@@ -108,6 +108,23 @@ What they show: on most of the remaining
 misses the colour model learned near the camera no longer separates path from ground at
 10-15 m (the score of both drifts towards zero), so the track ends early and the rows
 above its end look like no path -- the same cause makes flat paths end like crests.
+A far-range cue independent of the colour model was prototyped and not kept: fence posts
+(equal, vertical: the ratio of a post's foot distance below the near horizon to its pixel
+height is (camera height - ground height) / post height and, with the focal prior, its
+pixel height the depth in post heights: the ratio falling with depth is an up-slope, its
+sign free of any scale).  A ridge detector
+(scale-normalised d2/dx2 of Lab at four scales, averaged over 9 rows, vertical bars only,
+closed over rail crossings) finds most posts, but feet and tops are not measured well enough:
+a robust hinge fit of that ratio against depth decided 10 of the 56 sloped misses (9 right)
+and 8 of the 72 flat frames of seed 7000 (all wrong); fitted with a free horizon instead,
+6 (5 right) and 12; required to agree with the weak outline profile, 3 of 56 right and no
+flat frame lost -- too little for a stage that took 53 ms CPU per 640x480 frame (prototype,
+unoptimised).
+
+The outline's far plane (the fitted rows above the break row of a deciding profile,
+:func:`far_section_polygon`) is reported by the pipeline as a bending surface with the
+outline's G and its tilted 3D quad, so that the published surfaces carry the slope the
+advice comes from.
 """
 
 from __future__ import annotations
@@ -131,9 +148,9 @@ from bendpath_ros.core.slope import (
 )
 
 __all__ = ['OutlineConfig', 'PathTrack', 'WidthProfile', 'OutlineSlope', 'path_score',
-           'profile_is_clear', 'outline_decides', 'track_outline', 'track_outlines',
-           'fit_width_profile', 'crest_end', 'outline_slope', 'choose_slope', 'seed_plane',
-           'combine_verdicts']
+           'profile_is_clear', 'outline_decides', 'far_section_polygon', 'track_outline',
+           'track_outlines', 'fit_width_profile', 'crest_end', 'outline_slope', 'choose_slope',
+           'seed_plane', 'combine_verdicts']
 
 _SCORE_CLIP = 8.0
 TRACK_MODES = ('steps', 'dp', 'both')
@@ -288,6 +305,7 @@ class OutlineSlope:
     track: PathTrack | None = None
     profile: WidthProfile | None = None
     reason: str = ''
+    scale: float = 1.0      # track and profile rows / columns = image coordinates x scale
 
 
 def _gaussian(x: np.ndarray, cap: int = 4000) -> tuple[np.ndarray, np.ndarray, float]:
@@ -1024,13 +1042,41 @@ def outline_slope(image: np.ndarray, near: EdgePlane, vp2: np.ndarray,
     if score is None:
         return OutlineSlope(None, 'none', 0.0, reason='no path / ground colour samples')
     if cfg.track_mode != 'both':
-        return _verdict(track_outline(score, near, cfg), score, vp, vp2, f, c, cfg, scfg)
+        out = _verdict(track_outline(score, near, cfg), score, vp, vp2, f, c, cfg, scfg)
+        return replace(out, scale=scale)
     start = _track_start(score, near, cfg)
     a = _verdict(_track_from(start, near, 'steps', cfg), score, vp, vp2, f, c, cfg, scfg)
     if a.kind == 'profile' and outline_decides(a, cfg):
-        return a            # a clear row-tracker profile stands; the DP is not needed
+        return replace(a, scale=scale)  # a clear row-tracker profile stands; no DP needed
     b = _verdict(_track_from(start, near, 'dp', cfg), score, vp, vp2, f, c, cfg, scfg)
-    return combine_verdicts(a, b, cfg)
+    return replace(combine_verdicts(a, b, cfg), scale=scale)
+
+
+def far_section_polygon(outline: OutlineSlope | None, config: OutlineConfig | None = None,
+                        min_rows: int = 3) -> np.ndarray | None:
+    """Image polygon ``(P, 2)`` of the far plane of a deciding width profile, or None.
+
+    The far plane of the hinge fit (module step 3) is the path between its tracked edges
+    on the fitted rows above the break row: its left edge from the break row up to the
+    farthest fitted row, then its right edge back down, in full-image pixels (the track's
+    coordinates divided by :attr:`OutlineSlope.scale`).  A crest has no visible far plane
+    (the down-slope is hidden behind it) and a profile that does not decide
+    (:func:`outline_decides`) is no evidence of one: both give None, as do a verdict whose
+    slope is not its profile's (two trackers that disagree, set horizontal) and fewer than
+    ``min_rows`` fitted rows above the break.
+    """
+    if (outline is None or outline.kind != 'profile' or outline.track is None
+            or not outline_decides(outline, config)
+            or outline.slope_rad != outline.profile.slope_rad):
+        return None
+    t, prof = outline.track, outline.profile
+    far = prof.used & (t.rows <= prof.break_row)
+    if int(far.sum()) < min_rows:
+        return None
+    rows = t.rows[far].astype(float)
+    left = np.stack([t.left[far], rows], axis=1)
+    right = np.stack([t.right[far], rows], axis=1)[::-1]
+    return np.concatenate([left, right]) / float(outline.scale)
 
 
 def combine_verdicts(a: OutlineSlope, b: OutlineSlope, config: OutlineConfig | None = None

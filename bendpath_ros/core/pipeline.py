@@ -55,6 +55,7 @@ from bendpath_ros.core.lines import LineConfig, detect_segments
 from bendpath_ros.core.path_outline import (
     OutlineConfig,
     choose_slope,
+    far_section_polygon,
     outline_decides,
     outline_slope,
     seed_plane,
@@ -345,6 +346,30 @@ def _quad(s: Surface, mvp: np.ndarray, shape: tuple[int, int], depth_d: float
     return q
 
 
+def _outline_surface(outline, dom, mvp: np.ndarray, shape: tuple[int, int], depth_d: float,
+                     config: OutlineConfig) -> list[Surface]:
+    """Return the far plane of a deciding path outline as a bending surface (0 or 1).
+
+    Beyond the paper: where the outline's width profile decides the frame's slope
+    (``core.path_outline``), its far plane -- the tracked path above the profile's break
+    row -- is the sloped surface ahead, so it is reported as a ``'bending'`` surface
+    (label 2) with the outline's G and the 3D quad of :func:`_quad` (the floor-like quad of
+    its polygon tilted by G, Eq. 49-53), painted over the other surfaces; the published
+    surfaces then carry the slope that the advice comes from.  Crests and undecided
+    profiles add none (:func:`far_section_polygon`).
+    """
+    poly = far_section_polygon(outline, config)
+    if poly is None:
+        return []
+    poly = clip_polygon(poly, shape)
+    if poly.shape[0] < 3:
+        return []
+    s = Surface(kind='bending', label=Label.BENDING_SURFACE, polygon=poly,
+                slope_rad=float(outline.slope_rad), support=float(outline.support),
+                confidence=float(dom.confidence))
+    return [replace(s, quad_3d=_quad(s, mvp, shape, depth_d))]
+
+
 def _board_floor(surfaces: list[Surface], planes: list, shape: tuple[int, int],
                  far_slopes: np.ndarray) -> list[Surface]:
     """Floor (and farther board planes) from the path edges traced by board ends.
@@ -574,7 +599,8 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
                            van.confidence, cfg.outline, cfg.slope)
     timer.lap('slope')
 
-    surfaces = tuple(sorted(manh, key=lambda s: s.kind != 'overhead') + bending)
+    far = _outline_surface(outline, dom, van.mvp, shape, depth_d, cfg.outline)
+    surfaces = tuple(sorted(manh, key=lambda s: s.kind != 'overhead') + bending + far)
     mask = paint(surfaces, shape)
     timer.lap('mask')
     path_conf = max([s.confidence for s in surfaces if s.kind in ('floor', 'bending')],
