@@ -120,6 +120,17 @@ and 8 of the 72 flat frames of seed 7000 (all wrong); fitted with a free horizon
 6 (5 right) and 12; required to agree with the weak outline profile, 3 of 56 right and no
 flat frame lost -- too little for a stage that took 53 ms CPU per 640x480 frame (prototype,
 unoptimised).
+Also measured on all 1200 frames this way and not kept: the crest test's "rows above the end
+are path-like" restricted to pixels within a Lab distance of 12 / 20 / 30 of the path's colour
+at the track's end (the dark tree line behind a crest scores path-like under the near model;
+621 / 305, 620 / 322, 618 / 327); headings from the local vanishing point of the two edge
+tangents (+-6 rows) instead of the centre line back-projected onto the near plane (577 / 330:
+noisier on the straight rows).  On the up-slopes missed on bends the track follows the bend
+20-50 rows into the slope, then the path turns sideways: the row cross-section widens faster
+than the heading correction removes, so the far line does not narrow (no slope, by design:
+a 'steep rise' verdict there was wrong on 5 of 6 frames); path-like pixels connected to the
+track above the near horizon (the Eq. 30 rise) were found on 1 of the 6 up-slope misses of
+seeds 7000-9000 and on 9 of their 111 flat frames kept flat.
 
 The outline's far plane (the fitted rows above the break row of a deciding profile,
 :func:`far_section_polygon`) is reported by the pipeline as a bending surface with the
