@@ -125,7 +125,9 @@ are path-like" restricted to pixels within a Lab distance of 12 / 20 / 30 of the
 at the track's end (the dark tree line behind a crest scores path-like under the near model;
 621 / 305, 620 / 322, 618 / 327); headings from the local vanishing point of the two edge
 tangents (+-6 rows) instead of the centre line back-projected onto the near plane (577 / 330:
-noisier on the straight rows).  On the up-slopes missed on bends the track follows the bend
+noisier on the straight rows) or from the ratio of the distance between the two edge
+curves back-projected onto the near plane (point to polyline) to the row's cross-section
+(602 / 318).  On the up-slopes missed on bends the track follows the bend
 20-50 rows into the slope, then the path turns sideways: the row cross-section widens faster
 than the heading correction removes, so the far line does not narrow (no slope, by design:
 a 'steep rise' verdict there was wrong on 5 of 6 frames); path-like pixels connected to the
