@@ -29,6 +29,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
+import cv2
 import numpy as np
 
 from bendpath_ros.core.angle_projections import (
@@ -361,10 +362,14 @@ def _outline_surface(outline, dom, mvp: np.ndarray, shape: tuple[int, int], dept
     poly = far_section_polygon(outline, config)
     if poly is None:
         return []
-    poly = clip_polygon(poly, shape)
+    h, w = shape
+    # The strip's vertices are track points (one pair per row, inside the image up to the
+    # sub-pixel edge); they are clamped to the image and simplified to within 0.75 px.
+    poly = np.clip(poly, [0.0, 0.0], [w - 1.0, h - 1.0]).astype(np.float32)
+    poly = cv2.approxPolyDP(poly.reshape(-1, 1, 2), 0.75, True).reshape(-1, 2)
     if poly.shape[0] < 3:
         return []
-    s = Surface(kind='bending', label=Label.BENDING_SURFACE, polygon=poly,
+    s = Surface(kind='bending', label=Label.BENDING_SURFACE, polygon=poly.astype(np.float64),
                 slope_rad=float(outline.slope_rad), support=float(outline.support),
                 confidence=float(dom.confidence))
     return [replace(s, quad_3d=_quad(s, mvp, shape, depth_d))]
