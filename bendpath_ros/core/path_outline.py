@@ -127,7 +127,8 @@ at the track's end (the dark tree line behind a crest scores path-like under the
 tangents (+-6 rows) instead of the centre line back-projected onto the near plane (577 / 330:
 noisier on the straight rows) or from the ratio of the distance between the two edge
 curves back-projected onto the near plane (point to polyline) to the row's cross-section
-(602 / 318).  On the up-slopes missed on bends the track follows the bend
+(602 / 318); rows where the heading changes by more than 0.015 / 0.03 rad per row (the turn
+of a bend) left out of the fit (613 / 319, 615 / 326).  On the up-slopes missed on bends the track follows the bend
 20-50 rows into the slope, then the path turns sideways: the row cross-section widens faster
 than the heading correction removes, so the far line does not narrow (no slope, by design:
 a 'steep rise' verdict there was wrong on 5 of 6 frames); path-like pixels connected to the
