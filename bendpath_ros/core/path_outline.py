@@ -110,30 +110,33 @@ misses the colour model learned near the camera no longer separates path from gr
 above its end look like no path -- the same cause makes flat paths end like crests.
 A far-range cue independent of the colour model was prototyped and not kept: fence posts
 (equal, vertical: the ratio of a post's foot distance below the near horizon to its pixel
-height is (camera height - ground height) / post height and, with the focal prior, its
-pixel height the depth in post heights: the ratio falling with depth is an up-slope, its
-sign free of any scale).  A ridge detector
-(scale-normalised d2/dx2 of Lab at four scales, averaged over 9 rows, vertical bars only,
-closed over rail crossings) finds most posts, but feet and tops are not measured well enough:
-a robust hinge fit of that ratio against depth decided 10 of the 56 sloped misses (9 right)
-and 8 of the 72 flat frames of seed 7000 (all wrong); fitted with a free horizon instead,
-6 (5 right) and 12; required to agree with the weak outline profile, 3 of 56 right and no
-flat frame lost -- too little for a stage that took 53 ms CPU per 640x480 frame (prototype,
-unoptimised).
-Also measured on all 1200 frames this way and not kept: the crest test's "rows above the end
-are path-like" restricted to pixels within a Lab distance of 12 / 20 / 30 of the path's colour
-at the track's end (the dark tree line behind a crest scores path-like under the near model;
-621 / 305, 620 / 322, 618 / 327); headings from the local vanishing point of the two edge
-tangents (+-6 rows) instead of the centre line back-projected onto the near plane (577 / 330:
-noisier on the straight rows) or from the ratio of the distance between the two edge
-curves back-projected onto the near plane (point to polyline) to the row's cross-section
-(602 / 318); rows where the heading changes by more than 0.015 / 0.03 rad per row (the turn
-of a bend) left out of the fit (613 / 319, 615 / 326).  On the up-slopes missed on bends the track follows the bend
-20-50 rows into the slope, then the path turns sideways: the row cross-section widens faster
-than the heading correction removes, so the far line does not narrow (no slope, by design:
-a 'steep rise' verdict there was wrong on 5 of 6 frames); path-like pixels connected to the
-track above the near horizon (the Eq. 30 rise) were found on 1 of the 6 up-slope misses of
-seeds 7000-9000 and on 9 of their 111 flat frames kept flat.
+height is (camera height - ground height) / post height and, with the focal prior, its pixel
+height the depth in post heights: the ratio falling with depth is an up-slope, its sign free
+of any scale). A ridge detector (scale-normalised d2/dx2 of Lab at four scales, averaged
+over 9 rows, vertical bars only, closed over rail crossings) finds most posts, but feet and
+tops are not measured well enough: a robust hinge fit of that ratio against depth decided 10
+of the 56 sloped misses (9 right) and 8 of the 72 flat frames of seed 7000 (all wrong);
+fitted with a free horizon instead, 6 (5 right) and 12; required to agree with the weak
+outline profile, 3 of 56 right and no flat frame lost -- too little for a stage that took 53
+ms CPU per 640x480 frame (prototype, unoptimised). Also measured on all 1200 frames this way
+and not kept: the crest test's "rows above the end are path-like" restricted to pixels
+within a Lab distance of 12 / 20 / 30 of the path's colour at the track's end (the dark tree
+line behind a crest scores path-like under the near model; 621 / 305, 620 / 322, 618 / 327);
+headings from the local vanishing point of the two edge tangents (+-6 rows) instead of the
+centre line back-projected onto the near plane (577 / 330: noisier on the straight rows) or
+from the ratio of the distance between the two edge curves back-projected onto the near
+plane (point to polyline) to the row's cross-section (602 / 318); rows where the heading
+changes by more than 0.015 / 0.03 rad per row (the turn of a bend) left out of the fit (613
+/ 319, 615 / 326). On the up-slopes missed on bends the track follows the bend 20-50 rows
+into the slope, then the path turns sideways: the row cross-section widens faster than the
+heading correction removes, so the far line does not narrow (no slope, by design: a 'steep
+rise' verdict there was wrong on 5 of 6 frames); the colour model still separates path and
+ground there (true path pixels score +4 to +7 up to the farthest rows on such frames), so a
+2D test was tried: path-like pixels connected to the tracked path above the near horizon
+(the Eq. 30 rise; opened with 1x1 to 5x15 rectangles, 2-10 px margin, 30-300 px) on the
+frames the outline leaves undecided fixes 3-9 up-slope misses but turns 2-26 flat frames and
+3-9 right down-slopes into rises (path-coloured rails and ropes connect the path to the
+fences above the horizon).
 
 The outline's far plane (the fitted rows above the break row of a deciding profile,
 :func:`far_section_polygon`) is reported by the pipeline as a bending surface with the
