@@ -123,20 +123,21 @@ and not kept: the crest test's "rows above the end are path-like" restricted to 
 within a Lab distance of 12 / 20 / 30 of the path's colour at the track's end (the dark tree
 line behind a crest scores path-like under the near model; 621 / 305, 620 / 322, 618 / 327);
 headings from the local vanishing point of the two edge tangents (+-6 rows) instead of the
-centre line back-projected onto the near plane (577 / 330: noisier on the straight rows) or
-from the ratio of the distance between the two edge curves back-projected onto the near
-plane (point to polyline) to the row's cross-section (602 / 318); rows where the heading
-changes by more than 0.015 / 0.03 rad per row (the turn of a bend) left out of the fit (613
-/ 319, 615 / 326). On the up-slopes missed on bends the track follows the bend 20-50 rows
-into the slope, then the path turns sideways: the row cross-section widens faster than the
-heading correction removes, so the far line does not narrow (no slope, by design: a 'steep
-rise' verdict there was wrong on 5 of 6 frames); the colour model still separates path and
-ground there (true path pixels score +4 to +7 up to the farthest rows on such frames), so a
-2D test was tried: path-like pixels connected to the tracked path above the near horizon
-(the Eq. 30 rise; opened with 1x1 to 5x15 rectangles, 2-10 px margin, 30-300 px) on the
-frames the outline leaves undecided fixes 3-9 up-slope misses but turns 2-26 flat frames and
-3-9 right down-slopes into rises (path-coloured rails and ropes connect the path to the
-fences above the horizon).
+centre line back-projected onto the near plane (577 / 330: noisier on the straight rows, and
+unstable where the path turns sideways and both edges run nearly along the rows) or from the
+ratio of the distance between the two edge curves back-projected onto the near plane (point
+to polyline) to the row's cross-section (602 / 318); rows where the heading changes by more
+than 0.015 / 0.03 rad per row (the turn of a bend) left out of the fit (613 / 319, 615 /
+326). On the up-slopes missed on bends the track follows the bend 20-50 rows into the slope,
+then the path turns sideways: the row cross-section widens faster than the heading
+correction removes, so the far line does not narrow (no slope, by design: a 'steep rise'
+verdict there was wrong on 5 of 6 frames); the colour model still separates path and ground
+there (true path pixels score +4 to +7 up to the farthest rows on such frames), so a 2D test
+was tried: path-like pixels connected to the tracked path above the near horizon (the Eq. 30
+rise; opened with 1x1 to 5x15 rectangles, 2-10 px margin, 30-300 px) on the frames the
+outline leaves undecided fixes 3-9 up-slope misses but turns 2-26 flat frames and 3-9 right
+down-slopes into rises (path-coloured rails and ropes connect the path to the fences above
+the horizon).
 
 The outline's far plane (the fitted rows above the break row of a deciding profile,
 :func:`far_section_polygon`) is reported by the pipeline as a bending surface with the
