@@ -121,15 +121,18 @@ outline profile, 3 of 56 right and no flat frame lost -- too little for a stage 
 ms CPU per 640x480 frame (prototype, unoptimised). Also measured on all 1200 frames this way
 and not kept: the crest test's "rows above the end are path-like" restricted to pixels
 within a Lab distance of 12 / 20 / 30 of the path's colour at the track's end (the dark tree
-line behind a crest scores path-like under the near model; 621 / 305, 620 / 322, 618 / 327);
-headings from the local vanishing point of the two edge tangents (+-6 rows) instead of the
-centre line back-projected onto the near plane (577 / 330: noisier on the straight rows, and
-unstable where the path turns sideways and both edges run nearly along the rows) or from the
-ratio of the distance between the two edge curves back-projected onto the near plane (point
-to polyline) to the row's cross-section (602 / 318); rows where the heading changes by more
-than 0.015 / 0.03 rad per row (the turn of a bend) left out of the fit (613 / 319, 615 /
-326). On the up-slopes missed on bends the track follows the bend 20-50 rows into the slope,
-then the path turns sideways: the row cross-section widens faster than the heading
+line behind a crest scores path-like under the near model; 621 / 305, 620 / 322, 618 / 327),
+or discarded where the flanks beside them are path-like too (a band across the image; 619 /
+321 and 617 / 325 for flank fractions 0.5 / 0.8: the hazy far ground of flat frames is such
+a band) or where both that holds and their colour departs from the end's (617 / 329, 616 /
+330); headings from the local vanishing point of the two edge tangents (+-6 rows) instead of
+the centre line back-projected onto the near plane (577 / 330: noisier on the straight rows,
+and unstable where the path turns sideways and both edges run nearly along the rows) or from
+the ratio of the distance between the two edge curves back-projected onto the near plane
+(point to polyline) to the row's cross-section (602 / 318); rows where the heading changes
+by more than 0.015 / 0.03 rad per row (the turn of a bend) left out of the fit (613 / 319,
+615 / 326). On the up-slopes missed on bends the track follows the bend 20-50 rows into the
+slope, then the path turns sideways: the row cross-section widens faster than the heading
 correction removes, so the far line does not narrow (no slope, by design: a 'steep rise'
 verdict there was wrong on 5 of 6 frames); the colour model still separates path and ground
 there (true path pixels score +4 to +7 up to the farthest rows on such frames), so a 2D test
