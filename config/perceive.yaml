@@ -524,5 +524,7 @@
     #     bending_weight: 0.75
     #     # a method below this confidence does not vote [0.0, 1.0]
     #     min_confidence: 0.15
+    #     # multiplier of the bending vote when the bending method traced no board plane (the path edges its mask rests on) and the forest method votes; 0 = it does not vote then [0.0, 1.0]
+    #     boardless_weight: 0.0
     #     # the bending method (the only source of the slope) runs only when the forest confidence is below this; 1 = always (default), 0.3 = mask-only mode, about 3x faster [0.0, 1.0]
     #     bending_gate: 1.0

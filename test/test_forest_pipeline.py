@@ -121,8 +121,10 @@ def test_bad_input_is_a_value_error():
         ForestConfig(vp_source='sky')
 
 
-def _result(method, mask, conf):
-    return SceneUnderstanding(method, mask.shape, mask, confidence=conf)
+def _result(method, mask, conf, boards=True):
+    # a bending result 'with boards' traced a board plane (what its mask rests on)
+    details = {'board_planes': ['plane']} if method == 'bending' and boards else {}
+    return SceneUnderstanding(method, mask.shape, mask, confidence=conf, details=details)
 
 
 def test_fusion_rule_confident_method_wins_agreement_is_kept():
@@ -162,6 +164,17 @@ def test_fusion_rule_confident_method_wins_agreement_is_kept():
     assert heavy.mask[0].tolist() == [0, 0, 1, 2, 2, 4]
     with pytest.raises(ValueError):
         fuse(None, None)
+    # Without a board plane the bending mask does not vote against a voting forest result
+    # (boardless_weight 0), at a weight of 1 it votes as before, and where the forest
+    # does not vote it decides alone.
+    boardless = _result('bending', b, 0.9, boards=False)
+    assert fuse(_result('forest', a, 0.3), boardless, one).mask[0].tolist() == [1, 1, 1, 4, 4, 4]
+    assert fuse(_result('forest', a, 0.3), boardless,
+                FusionConfig(bending_weight=1.0, boardless_weight=1.0)).mask[0].tolist() == [
+        0, 0, 1, 2, 2, 4]
+    alone = fuse(_result('forest', a, 0.05), boardless, one)
+    assert alone.details['weights'] == (0.0, 0.9)
+    assert alone.mask[0].tolist() == [0, 0, 1, 2, 2, 4]
     with pytest.raises(ValueError):
         fuse(_result('forest', a, 0.5), _result('bending', b[:2], 0.5))
 

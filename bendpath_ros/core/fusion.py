@@ -25,6 +25,20 @@ second ycor-dev frame (233): gate 1 -> path IoU 0.774, a slope on 133 frames, 38
 median per 640x480 frame; gate 0.3 -> IoU 0.779, a slope on 11 frames, 12.4 ms.  So 0.3 is
 the mask-only mode for users who do not need the slope (bending then runs only on the ~4%
 of frames where the forest confidence is below 0.3).
+The bending mask votes at full weight only where the bending method traced a board plane
+(``details['board_planes']``: the path edges rebuilt from the ends of transverse boards,
+which its floor and bending surfaces rest on); without one, and with the forest method
+voting, its vote is multiplied by ``boardless_weight`` (default 0: it does not vote).  On
+trails the bending mask has no such support and only cost IoU.  Where the forest method
+does not vote (no road found, or below ``min_confidence``) the bending mask still decides
+alone, boards or not (a Manhattan corridor, the bending paper's home ground).  Measured
+(``bendpath eval DATA --method all``, same session, before -> after): ycor-dev path IoU
+0.756 -> 0.769 (per-image mean 0.748 -> 0.759, strict 0.436 -> 0.437; ``forest`` alone
+0.772), the 200 generated plank frames of ``bendpath synth --seed 7000`` 0.889 -> 0.889
+(mean 0.890 -> 0.891; ``forest`` 0.879, ``bending`` 0.820).  A boardless bending mask that
+never votes, even where the forest does not, gave 0.772 on ycor-dev: the trail frames the
+forest method gives up on are no better for the bending mask, but that rule would return
+nothing but the forest's low-confidence guess on a corridor, so it is not the default.
 So where the two agree the pixel is path, where they disagree the more confident method
 wins, and with equal weights the union is kept.  A method whose confidence is below
 ``min_confidence`` does not vote, nor does a method that found no path pixel at all (its
@@ -58,6 +72,10 @@ class FusionConfig:
         'description': 'multiplier of the bending confidence in the vote', 'range': (0.0, 10.0)})
     min_confidence: float = field(default=0.15, metadata={
         'description': 'a method below this confidence does not vote', 'range': (0.0, 1.0)})
+    boardless_weight: float = field(default=0.0, metadata={
+        'description': 'multiplier of the bending vote when the bending method traced no board '
+                       'plane (the path edges its mask rests on) and the forest method votes; '
+                       '0 = it does not vote then', 'range': (0.0, 1.0)})
     bending_gate: float = field(default=1.0, metadata={
         'description': 'the bending method (the only source of the slope) runs only when '
                        'the forest confidence is below this; 1 = always (default), '
@@ -120,6 +138,8 @@ def fuse(forest: SceneUnderstanding | None, bending: SceneUnderstanding | None,
     pb = _path(bending.mask) if bending is not None else None
     wf = wf if (pf is not None and wf >= cfg.min_confidence and pf.any()) else 0.0
     wb = wb if (pb is not None and cb >= cfg.min_confidence and pb.any()) else 0.0
+    if wf > 0.0 and bending is not None and not bending.details.get('board_planes'):
+        wb *= cfg.boardless_weight
     agreement = float('nan')
     if pf is not None and pb is not None:
         union = np.logical_or(pf, pb).sum()
