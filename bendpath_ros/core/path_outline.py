@@ -131,16 +131,18 @@ and unstable where the path turns sideways and both edges run nearly along the r
 the ratio of the distance between the two edge curves back-projected onto the near plane
 (point to polyline) to the row's cross-section (602 / 318); rows where the heading changes
 by more than 0.015 / 0.03 rad per row (the turn of a bend) left out of the fit (613 / 319,
-615 / 326). On the up-slopes missed on bends the track follows the bend 20-50 rows into the
-slope, then the path turns sideways: the row cross-section widens faster than the heading
-correction removes, so the far line does not narrow (no slope, by design: a 'steep rise'
-verdict there was wrong on 5 of 6 frames); the colour model still separates path and ground
-there (true path pixels score +4 to +7 up to the farthest rows on such frames), so a 2D test
-was tried: path-like pixels connected to the tracked path above the near horizon (the Eq. 30
-rise; opened with 1x1 to 5x15 rectangles, 2-10 px margin, 30-300 px) on the frames the
-outline leaves undecided fixes 3-9 up-slope misses but turns 2-26 flat frames and 3-9 right
-down-slopes into rises (path-coloured rails and ropes connect the path to the fences above
-the horizon).
+615 / 326); the last five rows' headings from a quadratic fit of the back-projected centre
+line instead of copied from five rows before (615 / 329); ``max_heading_rad`` 0.35 / 0.45 /
+0.8 (613 / 328, 614 / 330, 613 / 320). On the up-slopes missed on bends the track follows
+the bend 20-50 rows into the slope, then the path turns sideways: the row cross-section
+widens faster than the heading correction removes, so the far line does not narrow (no
+slope, by design: a 'steep rise' verdict there was wrong on 5 of 6 frames); the colour model
+still separates path and ground there (true path pixels score +4 to +7 up to the farthest
+rows on such frames), so a 2D test was tried: path-like pixels connected to the tracked path
+above the near horizon (the Eq. 30 rise; opened with 1x1 to 5x15 rectangles, 2-10 px margin,
+30-300 px) on the frames the outline leaves undecided fixes 3-9 up-slope misses but turns
+2-26 flat frames and 3-9 right down-slopes into rises (path-coloured rails and ropes connect
+the path to the fences above the horizon).
 
 The outline's far plane (the fitted rows above the break row of a deciding profile,
 :func:`far_section_polygon`) is reported by the pipeline as a bending surface with the
