@@ -142,7 +142,14 @@ rows on such frames), so a 2D test was tried: path-like pixels connected to the 
 above the near horizon (the Eq. 30 rise; opened with 1x1 to 5x15 rectangles, 2-10 px margin,
 30-300 px) on the frames the outline leaves undecided fixes 3-9 up-slope misses but turns
 2-26 flat frames and 3-9 right down-slopes into rises (path-coloured rails and ropes connect
-the path to the fences above the horizon).
+the path to the fences above the horizon). A top view of the path (the image warped onto the
+near plane, strip width from the distance transform, heading-free) shows the up-slopes on
+bends as a widening strip, but its growth is no verdict on the undecided frames: with the
+path-like component connected to the track, path-coloured rails near the camera height back-
+project to huge blobs (ratio of far to near width >= 1.5 on 14 of 21 undecided up-slopes,
+and on 93 of 234 undecided flat frames); with the tracked strip only, the rows near the
+horizon blow up any error of the near vanishing row (11 up-slopes fixed, 52 flat frames lost
+at the same ratio).
 
 The outline's far plane (the fitted rows above the break row of a deciding profile,
 :func:`far_section_polygon`) is reported by the pipeline as a bending surface with the
