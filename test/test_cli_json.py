@@ -27,3 +27,26 @@ def test_vp_and_segment_report_an_unwritable_json_file(tmp_path, capsys):
     err = capsys.readouterr().err
     assert 'bendpath vp: cannot write' in err and 'bendpath segment: cannot write' in err
     assert (tmp_path / 'masks' / 'img.png').is_file()  # the masks are still written
+
+
+def test_inputs_sharing_a_stem_get_folder_names_and_none_is_overwritten(tmp_path, capsys):
+    # one image per folder (the <id>/rgb.jpg layout): outputs <id>_rgb, unique stems kept
+    image = np.full((48, 64, 3), 128, np.uint8)
+    cv2.line(image, (5, 40), (60, 5), (255, 255, 255), 2)
+    for folder in ('id1', 'id2'):
+        (tmp_path / folder).mkdir()
+        cv2.imwrite(str(tmp_path / folder / 'rgb.png'), image)
+    cv2.imwrite(str(tmp_path / 'solo.png'), image)
+    inputs = [str(tmp_path / 'id1' / 'rgb.png'), str(tmp_path / 'id2' / 'rgb.png'),
+              str(tmp_path / 'solo.png')]
+    out, js, vp_js = tmp_path / 'masks', tmp_path / 'seg.json', tmp_path / 'vp.json'
+    assert main(['segment', *inputs, '--out', str(out), '--json', str(js)]) == 0
+    assert main(['vp', *inputs, '--json', str(vp_js)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ['id1_rgb.png', 'id2_rgb.png', 'solo.png']
+    assert sorted(json.loads(js.read_text())) == ['id1_rgb', 'id2_rgb', 'solo']
+    assert sorted(json.loads(vp_js.read_text())) == ['id1_rgb', 'id2_rgb', 'solo']
+    assert 'overwritten' not in capsys.readouterr().err
+    # the same file twice keeps its stem and is reported
+    assert main(['vp', inputs[2], inputs[2], '--json', str(vp_js)]) == 0
+    assert list(json.loads(vp_js.read_text())) == ['solo']
+    assert 'seen before, overwritten' in capsys.readouterr().err

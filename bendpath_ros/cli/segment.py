@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 
 from bendpath_ros.cli._json import write_json
-from bendpath_ros.cli.vp import list_images, read_image
+from bendpath_ros.cli.vp import list_images, output_names, read_image
 
 DESCRIPTION = """\
 Understand each image without camera intrinsics and write DIR/<stem>.png, the label mask
@@ -20,8 +20,10 @@ lines, vanishing points, slope and motion) and DIR/<stem>_3d.png (the reconstruc
 from a second viewpoint).  With --json FILE also {"<stem>": {"slope": G in radians or
 null, "motion": "brake" | "accelerate" | "maintain" | null, "confidence": 0..1,
 "surfaces": [...]}}: the dominant sloping gradient (positive = uphill ahead) and the
-Table 3 motion of that single image.  A bad input is reported by name on stderr, the
-others are still processed, and the exit status is then 1.
+Table 3 motion of that single image.  Inputs sharing a stem (one image per folder, such
+as <id>/rgb.jpg) are named by their folders and stem instead (<id>_rgb), so none is
+overwritten.  A bad input is reported by name on stderr, the others are still processed,
+and the exit status is then 1.
 """
 
 
@@ -79,7 +81,7 @@ def run(args) -> int:
     if not paths:
         print('bendpath segment: no input images', file=sys.stderr)
         return 1
-    for path in paths:
+    for path, name in zip(paths, output_names(paths), strict=True):
         try:
             img = read_image(path)
             r = understand(img, method=args.method)
@@ -88,17 +90,17 @@ def run(args) -> int:
                   else f'bendpath segment: {exc}', file=sys.stderr)
             status = 1
             continue
-        if path.stem in result:
-            print(f'bendpath segment: {path}: stem {path.stem!r} seen before, overwritten',
+        if name in result:
+            print(f'bendpath segment: {path}: {name!r} seen before, overwritten',
                   file=sys.stderr)
-        ok = cv2.imwrite(str(out / f'{path.stem}.png'), r.mask)
+        ok = cv2.imwrite(str(out / f'{name}.png'), r.mask)
         if args.overlay:
-            ok &= cv2.imwrite(str(out / f'{path.stem}_overlay.png'), overlay(img, r))
-            ok &= cv2.imwrite(str(out / f'{path.stem}_3d.png'), reconstruction_view(r))
+            ok &= cv2.imwrite(str(out / f'{name}_overlay.png'), overlay(img, r))
+            ok &= cv2.imwrite(str(out / f'{name}_3d.png'), reconstruction_view(r))
         if not ok:
             print(f'bendpath segment: {path}: cannot write to {out}', file=sys.stderr)
             status = 1
-        result[path.stem] = result_json(r)
+        result[name] = result_json(r)
     if args.json and not write_json(args.json, result, 'segment'):
         return 1
     return status

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -53,6 +54,34 @@ def list_images(inputs) -> list[Path]:
     return out
 
 
+def output_names(paths: list[Path]) -> list[str]:
+    """Name of each input's outputs: its stem, or its folders and stem where stems repeat.
+
+    Inputs whose stem no other input shares keep it (``DIR/<stem>.png``, design.md).  A
+    group of inputs sharing a stem (one image per folder, like ``<id>/rgb.jpg``) gets the
+    path below the group's common folder with ``_`` for the separators
+    (``iid000117_rgb``), so no output is overwritten; the same file given twice keeps one
+    name (the caller warns).
+
+    >>> output_names([Path('a/x.jpg'), Path('b/x.jpg'), Path('b/y.png')])
+    ['a_x', 'b_x', 'y']
+    """
+    groups: dict[str, list[Path]] = {}
+    for path in paths:
+        groups.setdefault(path.stem, []).append(path)
+    names = []
+    for path in paths:
+        group = groups[path.stem]
+        distinct = {str(q.resolve()) for q in group}
+        if len(distinct) == 1:
+            names.append(path.stem)
+            continue
+        base = Path(os.path.commonpath([str(q.resolve().parent) for q in group]))
+        rel = path.resolve().with_suffix('').relative_to(base)
+        names.append('_'.join(rel.parts))
+    return names
+
+
 def read_image(path: Path) -> np.ndarray:
     """Read an image file keeping its bit depth; raise ValueError naming the file."""
     img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if path.is_file() else None
@@ -79,7 +108,7 @@ def run(args) -> int:
     if not paths:
         print('bendpath vp: no input images', file=sys.stderr)
         status = 1
-    for path in paths:
+    for path, name in zip(paths, output_names(paths), strict=True):
         try:
             img = read_image(path)
             seg = detect_segments(img, line_cfg)
@@ -88,10 +117,9 @@ def run(args) -> int:
             print(f'bendpath vp: {exc}', file=sys.stderr)
             status = 1
             continue
-        if path.stem in result:
-            print(f'bendpath vp: {path}: stem {path.stem!r} seen before, overwritten',
-                  file=sys.stderr)
-        result[path.stem] = {'vps': [_point(v) for v in vp.vps], 'mvp': _point(vp.mvp),
+        if name in result:
+            print(f'bendpath vp: {path}: {name!r} seen before, overwritten', file=sys.stderr)
+        result[name] = {'vps': [_point(v) for v in vp.vps], 'mvp': _point(vp.mvp),
                              'vp2': _point(vp.vp2), 'vp3': _point(vp.vp3)}
     if not write_json(args.json, result, 'vp'):
         return 1
