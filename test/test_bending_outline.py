@@ -415,3 +415,21 @@ def test_no_far_section_without_a_deciding_profile():
     assert far_section_polygon(replace(strong, slope_rad=0.0, reason='trackers disagree')) is None
     assert far_section_polygon(replace(strong, profile=replace(prof, break_row=352.0))) is None
     assert far_section_polygon(None) is None
+
+
+def test_the_track_starts_when_the_nearest_board_row_is_a_plank_gap():
+    # Six rows at the nearest board end show the ground through a gap between planks,
+    # but for a sliver of plank near the centre: the first row's run must still be the
+    # whole path (from the vertically closed score), not the sliver.
+    img, near = _draw(y_break=300.0, y_psi=160.0)
+    y0 = int(near.y_range[1])
+    gap = img.copy()
+    for y in range(y0 - 3, y0 + 3):
+        gap[y, int(_edge_x(near.left, y)) + 1:int(_edge_x(near.right, y))] = (40, 120, 60)
+        gap[y, int(CX) - 20:int(CX) + 30] = (60, 100, 150)
+    raw = outline_slope(img, near, VP2)
+    out = outline_slope(gap, near, VP2)
+    assert out.kind == 'profile' and out.track.rows.size > 200
+    assert out.slope_rad == pytest.approx(raw.slope_rad, abs=math.radians(0.5))
+    width = out.track.right[0] - out.track.left[0]
+    assert width > 0.8 * (raw.track.right[0] - raw.track.left[0])
