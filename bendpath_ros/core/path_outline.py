@@ -65,17 +65,17 @@ track) the dominant slope of ``core.slope`` stands.
 
 Measured (``python -m bendpath_ros.evaluation.bending_slope --frames 200 --seed S``, sign
 right on frames with abs. slope > 3 deg / flat frames kept flat; in brackets the same
-command's no-outline baseline, then the previous release with the row tracker only):
-S = 7000: 0.945 (0.691, 0.918) / 0.903 (0.889); 9000: 0.907 (0.556, 0.852) / 0.900 (0.817);
-11000: 0.920 (0.625, 0.875) / 0.870 (0.926); 13000: 0.930 (0.605, 0.842) / 0.879 (0.914);
-15000: 0.889 (0.538, 0.812) / 0.919 (0.887); 17000: 0.909 (0.645, 0.873) / 0.875 (0.922);
-all 1200 frames (671 sloped, 370 flat) 0.917 (0.609, 0.861) / 0.892 (0.892).  Seeds 7000
+command's no-outline baseline, then the release before the DP tracker):
+S = 7000: 0.945 (0.691, 0.918) / 0.903 (0.889); 9000: 0.898 (0.556, 0.852) / 0.900 (0.817);
+11000: 0.920 (0.625, 0.875) / 0.870 (0.926); 13000: 0.939 (0.605, 0.842) / 0.879 (0.914);
+15000: 0.906 (0.538, 0.812) / 0.919 (0.887); 17000: 0.909 (0.645, 0.873) / 0.859 (0.922);
+all 1200 frames (671 sloped, 370 flat) 0.920 (0.609, 0.861) / 0.889 (0.892).  Seeds 7000
 and 9000 were used to develop the thresholds, 11000 and 13000 also for the choices of the
 second tracker, 15000 and 17000 only to measure.  Median abs. error on the sloped frames
 1.1-1.6 deg (1.4-2.0 with the row tracker alone, 3.0-4.1 without the outline).  Where the
-outline decides it is right on 0.96-1.00 (0.979 of 582) sloped frames; the others are
-mostly down-slopes (a crest whose track is lost early or whose end looks like a far bend),
-bends turning the path out of the tracked window, far sections only a few rows high and a
+outline decides it is right on 0.96-0.99 (0.978 of 588) sloped frames; the others are
+mostly bends with a far slope start (the path turns sideways out of the row-wise width
+measure), crests behind a path-coloured tree line or too far for the crest test, and a
 wrong near plane.
 Cost at 640x480: about 8 ms per plank frame when the row tracker's profile is clear, 20 ms
 when the DP runs too (``bending_timing``: ``bending`` 38.1 -> 40.2 ms median, p95 50.8 ->
