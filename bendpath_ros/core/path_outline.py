@@ -151,6 +151,12 @@ and on 93 of 234 undecided flat frames); with the tracked strip only, the rows n
 horizon blow up any error of the near vanishing row (11 up-slopes fixed, 52 flat frames lost
 at the same ratio).
 
+Measured after the start-row change (base 617 / 329) and not kept: a track too short for the
+hinge fit tested for a crest on its near width line alone (617 / 329: one down-slope found,
+two lit up-slopes whose track ends at the slope turned into crests); the crest test's path-
+like checks on a chroma-only score (lightness weight 0 / 0.3: 618 / 330, 617 / 329 --
+shading-invariant, but a second score map costs about 3 ms a frame for one frame each way).
+
 The outline's far plane (the fitted rows above the break row of a deciding profile,
 :func:`far_section_polygon`) is reported by the pipeline as a bending surface with the
 outline's G and its tilted 3D quad, so that the published surfaces carry the slope the
