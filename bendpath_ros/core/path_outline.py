@@ -155,7 +155,8 @@ Measured after the start-row change (base 617 / 329) and not kept: a track too s
 hinge fit tested for a crest on its near width line alone (617 / 329: one down-slope found,
 two lit up-slopes whose track ends at the slope turned into crests); the crest test's path-
 like checks on a chroma-only score (lightness weight 0 / 0.3: 618 / 330, 617 / 329 --
-shading-invariant, but a second score map costs about 3 ms a frame for one frame each way).
+shading-invariant, but a second path_score (3.8 ms a call under cProfile) for one frame each
+way).
 
 The outline's far plane (the fitted rows above the break row of a deciding profile,
 :func:`far_section_polygon`) is reported by the pipeline as a bending surface with the
