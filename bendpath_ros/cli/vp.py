@@ -66,19 +66,18 @@ def output_names(paths: list[Path]) -> list[str]:
     >>> output_names([Path('a/x.jpg'), Path('b/x.jpg'), Path('b/y.png')])
     ['a_x', 'b_x', 'y']
     """
+    resolved = [path.resolve() for path in paths]
     groups: dict[str, list[Path]] = {}
-    for path in paths:
-        groups.setdefault(path.stem, []).append(path)
+    for path, full in zip(paths, resolved, strict=True):
+        groups.setdefault(path.stem, []).append(full)
+    # the common folder of each group whose members are distinct files (None: keep the stem)
+    bases = {stem: Path(os.path.commonpath([str(q.parent) for q in group]))
+             if len(set(group)) > 1 else None for stem, group in groups.items()}
     names = []
-    for path in paths:
-        group = groups[path.stem]
-        distinct = {str(q.resolve()) for q in group}
-        if len(distinct) == 1:
-            names.append(path.stem)
-            continue
-        base = Path(os.path.commonpath([str(q.resolve().parent) for q in group]))
-        rel = path.resolve().with_suffix('').relative_to(base)
-        names.append('_'.join(rel.parts))
+    for path, full in zip(paths, resolved, strict=True):
+        base = bases[path.stem]
+        names.append(path.stem if base is None
+                     else '_'.join(full.with_suffix('').relative_to(base).parts))
     return names
 
 

@@ -452,16 +452,17 @@ def _subpixel(resp: np.ndarray, i: int) -> float:
     return float(i)
 
 
-def _start_interval(score: np.ndarray, near: EdgePlane, y: int,
+def _start_interval(row_score: np.ndarray, near: EdgePlane, y: int,
                     x_centre: float | None = None) -> tuple[float, float] | None:
     """Return the run of path-like pixels of row ``y`` around the near plane's centre.
 
-    ``x_centre`` replaces the plane's centre column when given.
+    ``row_score`` is the score of that row (``(W,)``); ``x_centre`` replaces the plane's
+    centre column when given.
     """
     xc = 0.5 * float(_edge_x(near.left, y) + _edge_x(near.right, y))
     if x_centre is not None:
         xc = float(x_centre)
-    row = (score[y] > 0).astype(np.uint8)[None]
+    row = (row_score > 0).astype(np.uint8)[None]
     row = cv2.morphologyEx(row, cv2.MORPH_CLOSE, np.ones((1, 5), np.uint8))[0]
     d = np.diff(np.concatenate([[0], row, [0]]).astype(np.int8))
     st, en = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
@@ -506,7 +507,7 @@ def _start_drift(score: np.ndarray, near: EdgePlane, y0: int, run: tuple[float, 
     y1 = y0 - rows_up
     if y1 < 0:
         return dl, dr
-    up = _start_interval(score, near, y1, x_centre=0.5 * (run[0] + run[1]))
+    up = _start_interval(score[y1], near, y1, x_centre=0.5 * (run[0] + run[1]))
     if up is None or not (run[1] - run[0]) / 3.0 < up[1] - up[0] <= run[1] - run[0]:
         return dl, dr
     return (up[0] - run[0]) / rows_up, (up[1] - run[1]) / rows_up
@@ -571,7 +572,7 @@ def _track_start(score: np.ndarray, near: EdgePlane, cfg: OutlineConfig) -> _Tra
     # longer read as +15 deg, a down-slope and an up-slope that were horizontal now right;
     # an up-slope now a crest, a flat frame now +2.5 deg).
     closed = cv2.morphologyEx(band, cv2.MORPH_CLOSE, np.ones((int(cfg.gap_rows), 1), np.uint8))
-    start = _start_interval(np.concatenate([score[:top], closed]), near, y0)
+    start = _start_interval(closed[-1], near, y0)      # closed[-1] is row y0
     if start is None:
         return None
     left_map, right_map, _ = _step_maps(band, int(cfg.step_px))
