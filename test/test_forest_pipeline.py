@@ -8,9 +8,9 @@ import pytest
 
 from bendpath_ros.core.forest import ForestConfig, understand_forest
 from bendpath_ros.core.forest.temporal import RoadSmoother, TemporalConfig
-from bendpath_ros.core.fusion import FusionConfig, fuse
+from bendpath_ros.core.fusion import FusionConfig, fuse, surface_agreement
 from bendpath_ros.core.pipeline import understand
-from bendpath_ros.core.types import Label, SceneUnderstanding, VanishingPoints
+from bendpath_ros.core.types import Label, SceneUnderstanding, Surface, VanishingPoints
 
 W, H = 640, 480
 VP = (330, 190)
@@ -177,6 +177,46 @@ def test_fusion_rule_confident_method_wins_agreement_is_kept():
     assert alone.mask[0].tolist() == [0, 0, 1, 2, 2, 4]
     with pytest.raises(ValueError):
         fuse(_result('forest', a, 0.5), _result('bending', b[:2], 0.5))
+
+
+def _quad(x0, y0, x1, y1):
+    return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float)
+
+
+def test_auto_keeps_only_the_surfaces_that_agree_with_the_fused_mask():
+    # Forest road on the left half (it wins the vote), bending's path on the right half.
+    a = np.zeros((40, 60), np.uint8)
+    a[:, :30] = Label.PATH_FLOOR
+    a[:, 30:] = Label.RIGHT_SIDE
+    b = np.zeros((40, 60), np.uint8)
+    b[:, 30:] = Label.BENDING_SURFACE
+    road = Surface('road', Label.PATH_FLOOR, _quad(0, 0, 29, 39))
+    floor_on_road = Surface('floor', Label.PATH_FLOOR, _quad(2, 20, 26, 39), slope_rad=0.0)
+    quad_off_road = Surface('bending', Label.BENDING_SURFACE, _quad(34, 5, 58, 30), 0.1)
+    straddling = Surface('bending', Label.BENDING_SURFACE, _quad(20, 0, 49, 39), 0.1)
+    wall_beside = Surface('right', Label.RIGHT_SIDE, _quad(40, 0, 59, 39))
+    wall_on_road = Surface('left', Label.LEFT_SIDE, _quad(0, 0, 20, 39))
+    degenerate = Surface('floor', Label.PATH_FLOOR, np.array([[5.0, 5.0], [5.0, 5.0],
+                                                             [5.0, 5.0]]))
+    forest = dataclasses.replace(_result('forest', a, 0.9), surfaces=(road,))
+    bending = dataclasses.replace(
+        _result('bending', b, 0.3),
+        surfaces=(floor_on_road, quad_off_road, straddling, wall_beside, wall_on_road,
+                  degenerate))
+    out = fuse(forest, bending, FusionConfig(bending_weight=1.0))
+    assert (out.mask[:, :30] == Label.PATH_FLOOR).all()
+    assert (out.mask[:, 30:] == Label.RIGHT_SIDE).all()
+    # kept: the road and the floor on it (path under path surfaces), the wall beside it;
+    # dropped: the quad where bending lost the vote, the one only a third on the road, the
+    # wall drawn over the road, the degenerate polygon
+    assert out.surfaces == (road, floor_on_road, wall_beside)
+    assert surface_agreement(straddling, out.mask == 1) == pytest.approx(1 / 3, abs=0.03)
+    keep_all = fuse(forest, bending, FusionConfig(bending_weight=1.0, surface_min_agreement=0.0))
+    assert len(keep_all.surfaces) == 7
+    # where the bending result wins the vote its quad is kept and the forest road dropped
+    won = fuse(dataclasses.replace(forest, confidence=0.2), bending,
+               FusionConfig(bending_weight=1.0))
+    assert quad_off_road in won.surfaces and road not in won.surfaces
 
 
 def test_auto_on_the_forest_scene_uses_the_forest_road():

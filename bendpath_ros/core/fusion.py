@@ -49,6 +49,19 @@ keep its label (1 floor or 2 bending surface); side and overhead labels come fro
 forest result (it labels every pixel), otherwise from bending.  The slope, the motion and
 the 3D surfaces come from the bending result, the only one that estimates them.
 
+The surfaces of the result are those of both methods that agree with the fused mask
+(:func:`agreeing_surfaces`, ``surface_min_agreement`` of the polygon: path under a floor,
+bending or road surface, no path under a side wall or overhead): a method that lost the
+vote no longer publishes surfaces the mask contradicts (the bending method's Manhattan
+floor band or Eq. 32 quad beside a forest trail, a quad spanning a plank path and its
+fence).  Measured with ``surface_min_agreement`` 0.5 against 0 (keep all), same session:
+on 100 generated plank frames (``random_spec(7000 + i)``) 157 of 199 bending surfaces,
+99 of 100 floor and 99 of 100 road surfaces, all 138 side walls kept; the surface that
+carries the frame's slope kept on 72 of 76 frames; on every second ycor-dev frame (233)
+112 of 356 bending, 114 of 173 floor, 231 of 233 road and 23 of 29 side surfaces kept, the
+slope's surface on 75 of 113.  The mask, slope and motion do not change; the test costs
+about 1 ms per frame (on every fourth pixel, 5-8 surfaces).
+
 The confidence of the fused mask is the weighted mean confidence times the agreement of
 the two masks where both vote, ``(w_f c_f + w_b c_b) / (w_f + w_b) * (0.5 + 0.5 IoU)``.
 """
@@ -58,10 +71,11 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from bendpath_ros.core.forest import ForestConfig, understand_forest
-from bendpath_ros.core.types import PATH_LABELS, Label, SceneUnderstanding
+from bendpath_ros.core.types import PATH_LABELS, Label, SceneUnderstanding, Surface
 
 
 @dataclass(frozen=True)
@@ -81,10 +95,68 @@ class FusionConfig:
                        'the forest confidence is below this; 1 = always (default), '
                        '0.3 = mask-only mode, about 3x faster',
         'range': (0.0, 1.0)})
+    surface_min_agreement: float = field(default=0.5, metadata={
+        'description': 'a surface stays in the auto result when at least this fraction of its '
+                       'polygon agrees with the fused mask (path pixels under a floor, bending '
+                       'or road surface, no path under a side or overhead one); 0 keeps all',
+        'range': (0.0, 1.0)})
+
+
+PATH_KINDS = ('floor', 'bending', 'road')
+AGREEMENT_STEP = 4
+_PATH_LUT = np.zeros(256, bool)
+_PATH_LUT[[int(v) for v in PATH_LABELS]] = True
 
 
 def _path(mask: np.ndarray) -> np.ndarray:
     return np.isin(mask, np.array([int(v) for v in PATH_LABELS], np.uint8))
+
+
+def surface_agreement(surface: Surface, path: np.ndarray, step: int = 1) -> float:
+    """Fraction of ``surface``'s polygon that agrees with the path mask ``path`` (h, w) bool.
+
+    Agreeing pixels are path pixels under a path surface (:data:`PATH_KINDS`) and non-path
+    pixels under any other (side walls, overhead).  ``path`` may be the image's mask
+    subsampled by ``step`` (``mask[::step, ::step]``; the polygon is in full-image pixels).
+    The polygon is clipped to the image; one without area (under half a pixel) or without a
+    pixel of ``path`` inside it agrees nowhere (0).
+    """
+    poly = np.asarray(surface.polygon, float)
+    if poly.ndim != 2 or poly.shape[0] < 3 or not np.isfinite(poly).all():
+        return 0.0
+    x, y = poly[:, 0], poly[:, 1]
+    twice_area = float(x[:-1] @ y[1:] - y[:-1] @ x[1:] + x[-1] * y[0] - y[-1] * x[0])
+    if abs(twice_area) < 1.0:
+        return 0.0
+    poly = poly / float(step)
+    h, w = path.shape
+    lo, hi = poly.min(axis=0), poly.max(axis=0)
+    x0, y0 = min(max(int(lo[0]), 0), w - 1), min(max(int(lo[1]), 0), h - 1)
+    x1, y1 = min(max(int(hi[0]) + 1, 0), w - 1), min(max(int(hi[1]) + 1, 0), h - 1)
+    inside = np.zeros((y1 - y0 + 1, x1 - x0 + 1), np.uint8)
+    cv2.fillPoly(inside, [np.round(poly - (x0, y0)).astype(np.int32)], 1)
+    area = cv2.countNonZero(inside)
+    if area == 0:
+        return 0.0
+    frac = np.count_nonzero(path[y0:y1 + 1, x0:x1 + 1][inside.view(bool)]) / area
+    return frac if surface.kind in PATH_KINDS else 1.0 - frac
+
+
+def agreeing_surfaces(surfaces: tuple[Surface, ...], mask: np.ndarray, min_agreement: float
+                      ) -> tuple[Surface, ...]:
+    """Keep the surfaces whose polygon agrees with ``mask`` (labels) on ``min_agreement`` of it.
+
+    The fused mask is the ``auto`` result's answer; a surface of a method that lost the
+    vote there (the bending method's Manhattan floor band or Eq. 32 quad on a forest trail,
+    the forest road where the plank path won) would otherwise be published beside a mask
+    that contradicts it.  ``min_agreement`` 0 keeps every surface.
+    """
+    if min_agreement <= 0.0 or not surfaces:
+        return tuple(surfaces)
+    # on every AGREEMENT_STEP-th pixel: a fraction for a threshold, not an area measure
+    path = _PATH_LUT[mask[::AGREEMENT_STEP, ::AGREEMENT_STEP]]
+    return tuple(s for s in surfaces
+                 if surface_agreement(s, path, AGREEMENT_STEP) >= min_agreement)
 
 
 def fuse(forest: SceneUnderstanding | None, bending: SceneUnderstanding | None,
@@ -168,6 +240,7 @@ def fuse(forest: SceneUnderstanding | None, bending: SceneUnderstanding | None,
     slope_src = bending if bending is not None else forest
     surfaces = tuple(forest.surfaces if forest is not None else ()) + tuple(
         bending.surfaces if bending is not None else ())
+    surfaces = agreeing_surfaces(surfaces, mask, cfg.surface_min_agreement)
     timings = {}
     for r in (bending, forest):
         if r is not None:
