@@ -158,6 +158,27 @@ like checks on a chroma-only score (lightness weight 0 / 0.3: 618 / 330, 617 / 3
 shading-invariant, but a second path_score (3.8 ms a call under cProfile) for one frame each
 way).
 
+Measured on the 1200 frames (base 617 / 329) and not kept, session 6 -- all aimed at the
+bends with a far slope start (24 of the 54 sloped misses are bends whose profile stays weak).
+Rendered score maps show the path continuing clearly past those bends (path +4 to +8,
+ground -8), but both trackers stop at the bend's apex: their last rows are already off (one
+edge held or slid onto a rail), so nothing measured there can seed an extension.
+(a) Far-plane headings from each row's centre-line tangent extended to the far plane's own
+vanishing row (the near plane's headings are the same construction on the near horizon; a
+joint search over break row and far vanishing row, the far line forced through it): as a
+second chance on undecided frames 617 / 326, replacing the fit 613 / 327 -- the headings
+were not what failed.  (b) A 2D strip tracker beyond the track's end (centre line and
+perpendicular cross-section of the score, width not growing, turn limited) feeding the same
+fit with every sample's heading from its own tangent: strict (width <= 1.1 x the narrowest so
+far, path > 0 inside, ground beside) 620 / 329 (+3, slower: a Python step loop); looser
+(width up to 1.25x) 622 / 317; with a fan of directions per step 621 / 326.  Its start is
+the weak point (17 of 27 up-slope misses get no strip: the cut at the track's last fitted
+row already runs along the turning path).  (c) Column cuts of the score beyond the bend
+(the sideways band's vertical thickness, which on a plane is ``L(y) (y - y_v) / f``): the
+bend side read from the track's end is wrong where an edge slid off; dropped before a full
+run.  (d) The row tracker's edge window widened by half the edge's per-row drift: 611 /
+322.
+
 The outline's far plane (the fitted rows above the break row of a deciding profile,
 :func:`far_section_polygon`) is reported by the pipeline as a bending surface with the
 outline's G and its tilted 3D quad, so that the published surfaces carry the slope the
