@@ -178,6 +178,14 @@ row already runs along the turning path).  (c) Column cuts of the score beyond t
 bend side read from the track's end is wrong where an edge slid off; dropped before a full
 run.  (d) The row tracker's edge window widened by half the edge's per-row drift: 611 /
 322.
+(e) A centre tracker on row cuts while the path runs up the image and column cuts once it
+runs sideways (runs of the closed score > 2): at the apex the column cut runs down into the
+near path; dropped before a full run.  (f) The path-like region beyond the last fitted row
+(closed score > 2, opened by bands with a disc of 0.3 x the near line's width, the component
+holding the track) and its medial axis (ridge of the distance transform, perpendicular width
+2 x DT, direction from the DT Hessian) in the same fit: 622 / 289 -- it follows the bends of
+11114, 9190, 17153, but the hazy far field and fences joined to the path make flat frames
+rise.
 
 The outline's far plane (the fitted rows above the break row of a deciding profile,
 :func:`far_section_polygon`) is reported by the pipeline as a bending surface with the
