@@ -186,6 +186,11 @@ holding the track) and its medial axis (ridge of the distance transform, perpend
 2 x DT, direction from the DT Hessian) in the same fit: 622 / 289 -- it follows the bends of
 11114, 9190, 17153, but the hazy far field and fences joined to the path make flat frames
 rise.
+Its one clean signal: on the up-slopes it fixes, the medial axis climbs 15-48 px above the
+near width line's vanishing row (no path on the near plane can), on most flat frames it
+wrongly lifts it stays below; a verdict only for rises of >= 20 px would give about 621 /
+327 (the rest of the region's leaks: background above the horizon) -- too little for the
+stage, and its G runs to the search's 30 deg limit (true 5-11 deg).
 
 The outline's far plane (the fitted rows above the break row of a deciding profile,
 :func:`far_section_polygon`) is reported by the pipeline as a bending surface with the
