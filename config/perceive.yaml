@@ -528,5 +528,7 @@
     #     boardless_weight: 0.0
     #     # the bending method (the only source of the slope) runs only when the forest confidence is below this; 1 = always (default), 0.3 = mask-only mode, about 3x faster [0.0, 1.0]
     #     bending_gate: 1.0
+    #     # the bending result's outline far plane (the tracked path whose width profile decided the slope) is path in the auto mask wherever the bending mask is, whatever the vote there
+    #     outline_far_plane: true
     #     # a surface stays in the auto result when at least this fraction of its polygon agrees with the fused mask (path pixels under a floor, bending or road surface, no path under a side or overhead one); 0 keeps all [0.0, 1.0]
     #     surface_min_agreement: 0.5

@@ -219,6 +219,29 @@ def test_auto_keeps_only_the_surfaces_that_agree_with_the_fused_mask():
     assert quad_off_road in won.surfaces and road not in won.surfaces
 
 
+def test_auto_mask_takes_the_outline_far_plane_from_the_bending_result():
+    # The forest road stops at row 20; the bending path and its outline's far plane go on.
+    a = np.zeros((40, 60), np.uint8)
+    a[20:, 20:40] = Label.PATH_FLOOR
+    b = np.zeros((40, 60), np.uint8)
+    b[20:, 20:40] = Label.PATH_FLOOR
+    b[5:20, 25:35] = Label.BENDING_SURFACE
+    far = Surface('bending', Label.BENDING_SURFACE, _quad(25, 5, 34, 19), slope_rad=0.1)
+    forest = _result('forest', a, 0.9)
+    bending = dataclasses.replace(_result('bending', b, 0.3), surfaces=(far,),
+                                  details={'board_planes': ['plane'], 'outline_surface': far})
+    out = fuse(forest, bending, FusionConfig(bending_weight=1.0))
+    assert (out.mask[5:20, 25:35] == Label.BENDING_SURFACE).all()     # far plane is path
+    assert (out.mask[20:, 20:40] == Label.PATH_FLOOR).all()
+    assert (out.mask[:20, :25] == 0).all() and (out.mask[:5] == 0).all()
+    assert out.surfaces == (far,)                     # and so its surface is published
+    off = fuse(forest, bending, FusionConfig(bending_weight=1.0, outline_far_plane=False))
+    assert (off.mask[5:20, 25:35] == 0).all() and off.surfaces == ()
+    # a bending result that does not vote (no board plane, forest voting) adds nothing
+    boardless = dataclasses.replace(bending, details={'outline_surface': far})
+    assert (fuse(forest, boardless, FusionConfig(bending_weight=1.0)).mask[:20] == 0).all()
+
+
 def test_auto_on_the_forest_scene_uses_the_forest_road():
     r = understand(forest_scene(), 'auto')
     assert r.method == 'auto'

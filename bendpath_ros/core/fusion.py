@@ -49,18 +49,31 @@ keep its label (1 floor or 2 bending surface); side and overhead labels come fro
 forest result (it labels every pixel), otherwise from bending.  The slope, the motion and
 the 3D surfaces come from the bending result, the only one that estimates them.
 
+Where the bending result's path outline decided the slope, its far plane (the tracked path
+above the width profile's break row, ``details['outline_surface']``, see
+``core.path_outline``) is path in the fused mask wherever the bending mask is, whatever the
+vote (``outline_far_plane``): the forest method's road often stops short of a slope ahead,
+and the surface that carries the advice would otherwise lie outside the published path.
+Measured (``bendpath eval``, same session, off -> on): the 200 generated plank frames of
+``bendpath synth --seed 7000`` path IoU 0.889 -> 0.895 (mean 0.891 -> 0.896, median 0.939
+-> 0.946); ycor-dev 0.769 -> 0.769 (strict 0.437 -> 0.437: no board plane, no far plane).
+On the 1200 frames of ``evaluation.bending_slope``'s banks, without it the agreement test
+below dropped the slope's own surface on 40 frames (26 of them right slopes).
+
 The surfaces of the result are those of both methods that agree with the fused mask
 (:func:`agreeing_surfaces`, ``surface_min_agreement`` of the polygon: path under a floor,
 bending or road surface, no path under a side wall or overhead): a method that lost the
 vote no longer publishes surfaces the mask contradicts (the bending method's Manhattan
 floor band or Eq. 32 quad beside a forest trail, a quad spanning a plank path and its
 fence).  Measured with ``surface_min_agreement`` 0.5 against 0 (keep all), same session:
-on 100 generated plank frames (``random_spec(7000 + i)``) 157 of 199 bending surfaces,
+on 100 generated plank frames (``random_spec(7000 + i)``) 161 of 199 bending surfaces,
 99 of 100 floor and 99 of 100 road surfaces, all 138 side walls kept; the surface that
-carries the frame's slope kept on 72 of 76 frames; on every second ycor-dev frame (233)
-112 of 356 bending, 114 of 173 floor, 231 of 233 road and 23 of 29 side surfaces kept, the
-slope's surface on 75 of 113.  The mask, slope and motion do not change; the test costs
-about 1 ms per frame (on every fourth pixel, 5-8 surfaces).
+carries the frame's slope kept on 74 of 76 frames (72 before the far plane joined the
+mask); on every second ycor-dev frame (233) 112 of 356 bending, 114 of 173 floor, 231 of
+233 road and 23 of 29 side surfaces kept, the slope's surface on 75 of 113.  The slope and
+motion do not change; the test costs about 1 ms per frame (on every fourth pixel, 5-8
+surfaces).  The whole fusion takes 2.7 ms at 640x480 (4.0 at 1024x544), from 8.4 (13.2)
+with numpy's boolean indexing.
 
 The confidence of the fused mask is the weighted mean confidence times the agreement of
 the two masks where both vote, ``(w_f c_f + w_b c_b) / (w_f + w_b) * (0.5 + 0.5 IoU)``.
@@ -95,6 +108,10 @@ class FusionConfig:
                        'the forest confidence is below this; 1 = always (default), '
                        '0.3 = mask-only mode, about 3x faster',
         'range': (0.0, 1.0)})
+    outline_far_plane: bool = field(default=True, metadata={
+        'description': "the bending result's outline far plane (the tracked path whose width "
+                       'profile decided the slope) is path in the auto mask wherever the '
+                       'bending mask is, whatever the vote there'})
     surface_min_agreement: float = field(default=0.5, metadata={
         'description': 'a surface stays in the auto result when at least this fraction of its '
                        'polygon agrees with the fused mask (path pixels under a floor, bending '
@@ -104,12 +121,23 @@ class FusionConfig:
 
 PATH_KINDS = ('floor', 'bending', 'road')
 AGREEMENT_STEP = 4
-_PATH_LUT = np.zeros(256, bool)
-_PATH_LUT[[int(v) for v in PATH_LABELS]] = True
+_PATH_LUT8 = np.zeros(256, np.uint8)
+_PATH_LUT8[[int(v) for v in PATH_LABELS]] = 1
+_PATH_LUT = _PATH_LUT8.astype(bool)
 
 
 def _path(mask: np.ndarray) -> np.ndarray:
-    return np.isin(mask, np.array([int(v) for v in PATH_LABELS], np.uint8))
+    return _path8(mask).view(bool)
+
+
+def _path8(mask: np.ndarray) -> np.ndarray:
+    """Path pixels of a label mask as 0/1 uint8 (a table look-up, 0.25 ms at 640x480)."""
+    return cv2.LUT(np.ascontiguousarray(mask, np.uint8), _PATH_LUT8)
+
+
+def _set(mask: np.ndarray, where: np.ndarray, label: int) -> None:
+    """``mask[where != 0] = label`` in place (OpenCV: numpy's boolean assignment is slower)."""
+    cv2.copyTo(np.full(mask.shape, int(label), np.uint8), where, mask)
 
 
 def surface_agreement(surface: Surface, path: np.ndarray, step: int = 1) -> float:
@@ -206,33 +234,46 @@ def fuse(forest: SceneUnderstanding | None, bending: SceneUnderstanding | None,
             cb = max(cb, float(bending.vanishing.confidence))
     wb = cfg.bending_weight * cb
     base = forest if forest is not None else bending
-    pf = _path(forest.mask) if forest is not None else None
-    pb = _path(bending.mask) if bending is not None else None
-    wf = wf if (pf is not None and wf >= cfg.min_confidence and pf.any()) else 0.0
-    wb = wb if (pb is not None and cb >= cfg.min_confidence and pb.any()) else 0.0
+    # Masks as 0/1 uint8 and OpenCV operations: numpy's boolean indexing cost ~4 ms per
+    # 640x480 assignment on these machines, the whole fusion ~10 ms; now about 1 ms.
+    pf = _path8(forest.mask) if forest is not None else None
+    pb = _path8(bending.mask) if bending is not None else None
+    wf = wf if (pf is not None and wf >= cfg.min_confidence and cv2.countNonZero(pf)) else 0.0
+    wb = wb if (pb is not None and cb >= cfg.min_confidence and cv2.countNonZero(pb)) else 0.0
     if wf > 0.0 and bending is not None and not bending.details.get('board_planes'):
         wb *= cfg.boardless_weight
     agreement = float('nan')
     if pf is not None and pb is not None:
-        union = np.logical_or(pf, pb).sum()
-        agreement = float(np.logical_and(pf, pb).sum() / union) if union else 1.0
+        union = cv2.countNonZero(cv2.bitwise_or(pf, pb))
+        agreement = float(cv2.countNonZero(cv2.bitwise_and(pf, pb)) / union) if union else 1.0
     if wf + wb <= 0.0:
         mask = base.mask.copy()
         confidence = 0.0
     else:
-        vote = np.zeros(base.mask.shape, np.float32)
-        if pf is not None and wf > 0:
-            vote += wf * pf
-        if pb is not None and wb > 0:
-            vote += wb * pb
-        path = vote >= 0.5 * (wf + wb)
+        # The vote w_f [forest] + w_b [bending] >= (w_f + w_b) / 2 (module docstring) is,
+        # pixel by pixel: both say path -> path; one says path -> path when its weight is at
+        # least the other's.  So the fused path is the heavier method's, the union on a tie.
+        if wb <= 0.0 or (pf is not None and wf > wb):
+            path = pf
+        elif wf <= 0.0 or wb > wf:
+            path = pb
+        else:
+            path = cv2.bitwise_or(pf, pb)
         mask = base.mask.copy()
-        mask[_path(mask) & ~path] = Label.UNCLASSIFIED
+        _set(mask, cv2.bitwise_and(_path8(mask), cv2.bitwise_not(path)), Label.UNCLASSIFIED)
         if pb is not None:
-            only_b = path & pb & ~(pf if pf is not None else False)
-            mask[only_b] = bending.mask[only_b]
+            only_b = cv2.bitwise_and(path, pb)
+            if pf is not None:
+                only_b = cv2.bitwise_and(only_b, cv2.bitwise_not(pf))
+            cv2.copyTo(bending.mask, only_b, mask)
         if pf is not None:
-            mask[path & pf] = Label.PATH_FLOOR
+            _set(mask, cv2.bitwise_and(path, pf), Label.PATH_FLOOR)
+        far = bending.details.get('outline_surface') if bending is not None else None
+        if far is not None and cfg.outline_far_plane and wb > 0:
+            # the outline's far plane: a tracked path whose width profile decided the slope
+            inside = np.zeros(mask.shape, np.uint8)
+            cv2.fillPoly(inside, [np.round(far.polygon).astype(np.int32)], 1)
+            _set(mask, cv2.bitwise_and(inside, pb), Label.BENDING_SURFACE)
         cf = float(forest.confidence) if forest is not None else 0.0
         confidence = (wf * cf + wb * cb) / (wf + wb)
         if wf > 0 and wb > 0:

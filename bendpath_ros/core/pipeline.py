@@ -624,6 +624,7 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
         'slope_support': dom.support,
         'board_width_slope': board_width,
         'outline_slope': outline,
+        'outline_surface': far[0] if far else None,
         'mvp_refined': mvp_ref,
         'mvp_refined_support': mvp_support,
         'board_planes': planes,
