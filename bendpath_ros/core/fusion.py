@@ -58,7 +58,8 @@ Measured (``bendpath eval``, same session, off -> on): the 200 generated plank f
 ``bendpath synth --seed 7000`` path IoU 0.889 -> 0.895 (mean 0.891 -> 0.896, median 0.939
 -> 0.946); ycor-dev 0.769 -> 0.769 (strict 0.437 -> 0.437: no board plane, no far plane).
 On the 1200 frames of ``evaluation.bending_slope``'s banks, without it the agreement test
-below dropped the slope's own surface on 40 frames (26 of them right slopes).
+below dropped the slope's own surface on 40 frames (26 of them right slopes), with it on 9
+(2 right slopes).
 
 The surfaces of the result are those of both methods that agree with the fused mask
 (:func:`agreeing_surfaces`, ``surface_min_agreement`` of the polygon: path under a floor,
