@@ -236,7 +236,8 @@ def fuse(forest: SceneUnderstanding | None, bending: SceneUnderstanding | None,
     wb = cfg.bending_weight * cb
     base = forest if forest is not None else bending
     # Masks as 0/1 uint8 and OpenCV operations: numpy's boolean indexing cost ~4 ms per
-    # 640x480 assignment on these machines, the whole fusion ~10 ms; now about 1 ms.
+    # 640x480 assignment on these machines, the whole fusion 8.4 ms; now 2.7 ms.
+    # (cv2.bitwise_not of a 0/1 mask is 255/254: and-ed with a 0/1 mask it is its negation.)
     pf = _path8(forest.mask) if forest is not None else None
     pb = _path8(bending.mask) if bending is not None else None
     wf = wf if (pf is not None and wf >= cfg.min_confidence and cv2.countNonZero(pf)) else 0.0
