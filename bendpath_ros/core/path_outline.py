@@ -191,6 +191,11 @@ near width line's vanishing row (no path on the near plane can), on most flat fr
 wrongly lifts it stays below; a verdict only for rises of >= 20 px would give about 621 /
 327 (the rest of the region's leaks: background above the horizon) -- too little for the
 stage, and its G runs to the search's 30 deg limit (true 5-11 deg).
+(g) Column cuts of the closed score swept outwards from the last fitted row's edges, both
+sides tried: they do follow the sideways band (9190, 11114, 17153), but the band's vertical
+thickness against the near plane's prediction for a sideways strip does not separate the
+missed up-slopes (ratio 1.0-7) from the flat frames that get a band (0.06-64 on 70 of
+them): near the horizon the prediction vanishes and any thickness looks large.
 
 The outline's far plane (the fitted rows above the break row of a deciding profile,
 :func:`far_section_polygon`) is reported by the pipeline as a bending surface with the
