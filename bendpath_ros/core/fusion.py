@@ -124,11 +124,6 @@ PATH_KINDS = ('floor', 'bending', 'road')
 AGREEMENT_STEP = 4
 _PATH_LUT8 = np.zeros(256, np.uint8)
 _PATH_LUT8[[int(v) for v in PATH_LABELS]] = 1
-_PATH_LUT = _PATH_LUT8.astype(bool)
-
-
-def _path(mask: np.ndarray) -> np.ndarray:
-    return _path8(mask).view(bool)
 
 
 def _path8(mask: np.ndarray) -> np.ndarray:
@@ -153,9 +148,7 @@ def surface_agreement(surface: Surface, path: np.ndarray, step: int = 1) -> floa
     poly = np.asarray(surface.polygon, float)
     if poly.ndim != 2 or poly.shape[0] < 3 or not np.isfinite(poly).all():
         return 0.0
-    x, y = poly[:, 0], poly[:, 1]
-    twice_area = float(x[:-1] @ y[1:] - y[:-1] @ x[1:] + x[-1] * y[0] - y[-1] * x[0])
-    if abs(twice_area) < 1.0:
+    if cv2.contourArea(poly.astype(np.float32)) < 0.5:
         return 0.0
     poly = poly / float(step)
     h, w = path.shape
@@ -183,7 +176,7 @@ def agreeing_surfaces(surfaces: tuple[Surface, ...], mask: np.ndarray, min_agree
     if min_agreement <= 0.0 or not surfaces:
         return tuple(surfaces)
     # on every AGREEMENT_STEP-th pixel: a fraction for a threshold, not an area measure
-    path = _PATH_LUT[mask[::AGREEMENT_STEP, ::AGREEMENT_STEP]]
+    path = _path8(mask[::AGREEMENT_STEP, ::AGREEMENT_STEP]).view(bool)
     return tuple(s for s in surfaces
                  if surface_agreement(s, path, AGREEMENT_STEP) >= min_agreement)
 
