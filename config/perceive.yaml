@@ -335,6 +335,39 @@
     #     crest_above_max: 0.15
     #     # images taller than this are tracked at a reduced scale [32, 8192]
     #     max_rows: 480
+    #   posts:
+    #     # when neither the path outline nor the board widths decide, estimate the slope from the heights of fence posts
+    #     enabled: true
+    #     # the outline's and the board plane's near horizon rows must agree within this fraction of the image height (pipeline._post_slope) [0.0, 1.0]
+    #     horizon_agree_frac: 0.025
+    #     # widest post (pixels) the bar filter responds to [1, 64]
+    #     max_width_px: 7
+    #     # grey levels a post stands out of both sides by (top-hat / black-hat, any colour channel) [1.0, 255.0]
+    #     min_contrast: 14.0
+    #     # shortest bar (rows) that is a post candidate [3, 1000]
+    #     min_height_px: 8
+    #     # vertical closing that joins the pieces of a post crossed by rails or ropes, rows [1, 101]
+    #     bridge_px: 9
+    #     # bars in one column whose gap is at most this fraction of the taller one are pieces of one post [0.0, 2.0]
+    #     join_gap_frac: 0.35
+    #     # at most this many (tallest) bars enter the fit [4, 10000]
+    #     max_posts: 200
+    #     # feet nearer than this to the near horizon (rectified rows) are not used [0.0, 1000.0]
+    #     min_row_px: 4.0
+    #     # smallest plausible ratio of post height to camera height (near posts' height over foot row); below it the near posts are pieces, no verdict [0.0, 10.0]
+    #     min_ratio: 0.45
+    #     # bars shorter than this fraction of the near posts' ratio are pieces of posts, not used [0.0, 1.0]
+    #     fragment_frac: 0.5
+    #     # slope-start positions tried by the hinge fit between the posts' own positions (also tried) [2, 400]
+    #     break_grid: 25
+    #     # posts beyond the slope start a verdict needs [1, 1000]
+    #     min_far: 3
+    #     # posts before the slope start a verdict needs [1, 1000]
+    #     min_near: 2
+    #     # fraction of the constant ratio's residual the hinge must explain for a verdict [0.0, 1.0]
+    #     min_gain: 0.85
+    #     # departure of the farthest post's ratio from the near ratio, as a fraction of it, a verdict needs [0.0, 100.0]
+    #     min_deviation: 0.3
     #   bending:
     #     # bending surfaces reported (best supported first) [0, 1000]
     #     max_surfaces: 12

@@ -50,11 +50,13 @@ from bendpath_ros.core.bending.manhattan import (
 from bendpath_ros.core.bending.pairs import PairConfig, build_pairs
 from bendpath_ros.core.bending.subclusters import SubClusterConfig, assign_subclusters
 from bendpath_ros.core.bending.surfaces import SurfaceConfig, combine
+from bendpath_ros.core.fence_posts import PostConfig, PostSlope, detect_posts, post_height_slope
 from bendpath_ros.core.forest import ForestConfig
 from bendpath_ros.core.fusion import FusionConfig, understand_auto, understand_forest_method
 from bendpath_ros.core.lines import LineConfig, detect_segments
 from bendpath_ros.core.path_outline import (
     OutlineConfig,
+    OutlineSlope,
     choose_slope,
     far_section_polygon,
     outline_decides,
@@ -68,6 +70,8 @@ from bendpath_ros.core.reconstruction import (
     tilt_quad,
 )
 from bendpath_ros.core.slope import (
+    DominantSlope,
+    EdgePlane,
     SlopeCandidates,
     SlopeConfig,
     board_edge_planes,
@@ -76,6 +80,7 @@ from bendpath_ros.core.slope import (
     dominant_slope,
     far_band_segments,
     focal_length,
+    motion_for_slope,
     path_above_horizon,
     refine_mvp,
     sloped_vp_candidates,
@@ -152,6 +157,8 @@ class PipelineConfig:
         'description': 'sloping gradient and Table 3 motion (Eq. 31-33)'})
     outline: OutlineConfig = field(default_factory=OutlineConfig, metadata={
         'description': 'slope from the path outline (width profile; beyond the paper)'})
+    posts: PostConfig = field(default_factory=PostConfig, metadata={
+        'description': 'slope from the heights of fence posts (beyond the paper)'})
     bending: BendingConfig = field(default_factory=BendingConfig, metadata={
         'description': 'bending method choices'})
     forest: ForestConfig = field(default_factory=ForestConfig, metadata={
@@ -425,10 +432,11 @@ def slope_source(result: SceneUnderstanding) -> str:
     """Name the stage that decided a frame's dominant slope (for diagnostics and reports).
 
     ``'outline profile'`` / ``'outline crest'`` (core.path_outline decided), ``'board
-    width far'`` / ``'board width crest'`` (core.slope's texture gradient), ``'vanishing
-    points'`` (the Eq. 32 candidates), ``'horizontal (weak outline)'`` (an outline too weak
-    to decide and no board-width verdict) or ``'none'`` (no slope).  For ``auto`` the
-    bending method's details are read.
+    width far'`` / ``'board width crest'`` (core.slope's texture gradient), ``'fence
+    posts'`` (core.fence_posts), ``'vanishing points'`` (the Eq. 32 candidates),
+    ``'horizontal (weak outline)'`` (an outline too weak to decide and no board-width or
+    post verdict) or ``'none'`` (no slope).  For ``auto`` the bending method's details are
+    read.
     """
     details = result.details or {}
     if 'weights' in details:                    # auto: the bending method's details
@@ -441,9 +449,37 @@ def slope_source(result: SceneUnderstanding) -> str:
     board = details.get('board_width_slope')
     if board is not None and board.kind in ('far', 'crest'):
         return f'board width {board.kind}'
+    posts = details.get('post_slope')
+    if posts is not None and posts.decides:
+        return 'fence posts'
     if outline is not None and outline.profile is not None:
         return 'horizontal (weak outline)'
     return 'vanishing points'
+
+
+def _post_slope(image: np.ndarray, near: EdgePlane, outline: OutlineSlope | None,
+                cfg: PipelineConfig) -> PostSlope | None:
+    """Run the fence-post stage (core.fence_posts) against the near plane's horizon row.
+
+    The post ratios are only as good as the horizon row they are measured from.  Two
+    estimates of it must agree: the vanishing row of the outline's near width line (many
+    rows; median error 1.6 px on the generated frames, but 14 px at the 90th percentile)
+    and the board plane's vanishing point row (4.6 px median).  Without an outline
+    profile, or when they differ by more than ``PostConfig.horizon_agree_frac`` of the
+    image height, there is no verdict (measured on the six banks of 200 generated frames
+    and two held-out banks: the two flat frames the stage broke had the horizons 18 and
+    148 px apart, the seven it fixed 0.3-16.7 px; at 2.5 % five fixes stay, no flat frame
+    breaks).  The focal length is the outline's prior.
+    """
+    if outline is None or outline.profile is None or abs(near.vp[2]) < 1e-12:
+        return None
+    h, w = int(image.shape[0]), int(image.shape[1])
+    near_row = float(outline.profile.near_row) / outline.scale
+    if not abs(near_row - float(near.vp[1] / near.vp[2])) <= cfg.posts.horizon_agree_frac * h:
+        return None
+    return post_height_slope(detect_posts(image, cfg.posts), near_row,
+                             cfg.slope.focal_frac * max(h, w), (h - 1) / 2.0, cfg.posts,
+                             cfg.slope.dead_band_rad, cfg.slope.max_abs_slope_rad)
 
 
 def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnderstanding:
@@ -602,6 +638,15 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
     if outline is not None:
         dom = choose_slope(dom, outline, None if board_width is None else board_width.kind,
                            van.confidence, cfg.outline, cfg.slope)
+    posts = None
+    if planes and cfg.posts.enabled and not outline_decides(outline, cfg.outline) and (
+            dom.slope_rad is None or abs(dom.slope_rad) <= cfg.slope.dead_band_rad):
+        posts = _post_slope(image, planes[0], outline, cfg)
+        if posts is not None and posts.decides:
+            dom = DominantSlope(posts.slope_rad,
+                                motion_for_slope(posts.slope_rad, cfg.slope.dead_band_rad),
+                                0.5 * float(np.clip(van.confidence, 0.0, 1.0)),
+                                float(posts.n_far + posts.n_near), dom.candidates)
     timer.lap('slope')
 
     far = _outline_surface(outline, dom, van.mvp, shape, depth_d, cfg.outline)
@@ -625,6 +670,7 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
         'board_width_slope': board_width,
         'outline_slope': outline,
         'outline_surface': far[0] if far else None,
+        'post_slope': posts,
         'mvp_refined': mvp_ref,
         'mvp_refined_support': mvp_support,
         'board_planes': planes,
