@@ -13,6 +13,7 @@ from bendpath_ros.core.fence_posts import (
     rectified_rows,
 )
 from bendpath_ros.core.pipeline import PipelineConfig, slope_source, understand
+from bendpath_ros.core.render import overlay
 from bendpath_ros.core.synthetic import CameraParams, SceneSpec, random_spec, render_scene
 
 POST_H, CAM_H, Z0 = 1.1, 1.25, 12.0
@@ -132,6 +133,13 @@ def test_pipeline_uses_the_posts_where_the_outline_leaves_a_bend_undecided():
     assert math.degrees(scene.slope_rad) == pytest.approx(-5.39, abs=0.01)
     assert res.details['post_slope'] is not None and res.details['post_slope'].decides
     assert res.motion == 'brake' and slope_source(res) == 'fence posts'
+    post = res.details['post_slope']
+    assert (post.role == 2).sum() == post.n_far and (post.role == 1).sum() == post.n_near
+    # the overlay draws the far posts in magenta at their columns
+    drawn = np.all(overlay(scene.image, res) == (255, 0, 255), axis=2)
+    for x, top in zip(post.posts.x[post.role == 2], post.posts.top[post.role == 2],
+                      strict=True):
+        assert drawn[int(top) + 2, int(round(x)) - 1:int(round(x)) + 2].any()
     off = PipelineConfig(posts=PostConfig(enabled=False))
     res_off = understand(scene.image, 'bending', off)
     assert res_off.details['post_slope'] is None

@@ -120,7 +120,9 @@ class PostSlope:
     ``near_ratio`` is ``k``, ``hinge`` is ``c``; ``n_far`` / ``n_near`` are the kept
     posts beyond / before the slope start; ``gain`` is ``1 - rss_hinge / rss_const``;
     ``deviation`` is ``c (u_max - u_b) / k``; ``decides`` tells whether the rule of
-    :class:`PostConfig` accepts the verdict.
+    :class:`PostConfig` accepts the verdict.  ``posts`` are the candidates fitted and
+    ``role`` says per candidate how it entered: 0 not used, 1 before the slope start,
+    2 beyond it (for drawing, :func:`~bendpath_ros.core.render.overlay`).
     """
 
     slope_rad: float | None
@@ -131,6 +133,8 @@ class PostSlope:
     gain: float
     deviation: float
     decides: bool
+    posts: FencePosts | None = None
+    role: np.ndarray | None = None
 
 
 def _bar_response(image: np.ndarray, max_width_px: int) -> np.ndarray:
@@ -265,6 +269,7 @@ def post_height_slope(posts: FencePosts, near_row: float, focal_px: float, cy: f
     yf = rectified_rows(posts.foot, near_row, focal_px, cy)
     yt = rectified_rows(posts.top, near_row, focal_px, cy)
     use = yf > max(cfg.min_row_px, 1e-6)
+    index = np.flatnonzero(use)
     yf, ratio = yf[use], (yf - yt)[use] / yf[use]
     if yf.size < need:
         return None
@@ -273,7 +278,7 @@ def post_height_slope(posts: FencePosts, near_row: float, focal_px: float, cy: f
     if k0 < cfg.min_ratio:
         return None
     whole = ratio > cfg.fragment_frac * k0
-    u, ratio = 1.0 / yf[whole], ratio[whole]
+    u, ratio, index = 1.0 / yf[whole], ratio[whole], index[whole]
     if u.size < need:
         return None
     us = np.sort(u)
@@ -293,5 +298,9 @@ def post_height_slope(posts: FencePosts, near_row: float, focal_px: float, cy: f
     decides = bool(slope is not None and n_far >= cfg.min_far and n_near >= cfg.min_near
                    and gain >= cfg.min_gain and abs(deviation) >= cfg.min_deviation
                    and abs(slope) > dead_band_rad)
+    role = np.zeros(len(posts), np.int8)
+    role[index[keep]] = 1
+    role[index[far]] = 2
     return PostSlope(slope_rad=slope, near_ratio=float(k), hinge=float(c), n_far=n_far,
-                     n_near=n_near, gain=float(gain), deviation=deviation, decides=decides)
+                     n_near=n_near, gain=float(gain), deviation=deviation, decides=decides,
+                     posts=posts, role=role)

@@ -52,7 +52,8 @@ def overlay(image: np.ndarray, result: SceneUnderstanding, alpha: float = 0.45
     """Overlay ``(H, W, 3)`` BGR of the surfaces, lines, vanishing points, slope, motion.
 
     With a path-outline verdict in ``result.details['outline_slope']`` its tracked edges
-    are drawn too (:func:`_draw_outline`).
+    are drawn too (:func:`_draw_outline`), and the fence posts of
+    ``result.details['post_slope']`` when that stage ran (:func:`_draw_posts`).
     """
     img = _bgr(image)
     h, w = img.shape[:2]
@@ -90,6 +91,7 @@ def overlay(image: np.ndarray, result: SceneUnderstanding, alpha: float = 0.45
                 cv2.drawMarker(out, _pt(p[:2] / p[2], lim), (255, 0, 255),
                                cv2.MARKER_DIAMOND, 10, 1)
     _draw_outline(out, result.details.get('outline_slope') if result.details else None, lim)
+    _draw_posts(out, result.details.get('post_slope') if result.details else None, lim)
     scale = max(0.4, min(w, h) / 700.0)
     g_txt = 'n/a' if result.slope_rad is None else f'{np.rad2deg(result.slope_rad):+.1f} deg'
     _text(out, f'{result.method}: slope {g_txt}  motion {result.motion}  '
@@ -120,6 +122,23 @@ def _draw_outline(out: np.ndarray, outline, lim: int) -> None:
                          (prof.break_row, (160, 160, 160))):
             if np.isfinite(row) and 0 <= row < out.shape[0]:
                 cv2.line(out, (0, int(row)), (14, int(row)), col, 2)
+
+
+def _draw_posts(out: np.ndarray, post_slope, lim: int) -> None:
+    """Draw the fence posts of ``core.fence_posts`` (vertical bars from foot to top).
+
+    Green before the slope start, magenta beyond it (thicker when the stage decided), grey
+    the candidates the fit did not use.
+    """
+    posts = getattr(post_slope, 'posts', None)
+    role = getattr(post_slope, 'role', None)
+    if posts is None or role is None:
+        return
+    pen = 2 if post_slope.decides else 1
+    colours = {0: (150, 150, 150), 1: (0, 220, 0), 2: (255, 0, 255)}
+    for x, foot, top, r in zip(posts.x, posts.foot, posts.top, role, strict=True):
+        cv2.line(out, _pt((x, foot), lim), _pt((x, top), lim), colours[int(r)],
+                 1 if r == 0 else pen, cv2.LINE_AA)
 
 
 def _look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
