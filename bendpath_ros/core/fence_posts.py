@@ -48,7 +48,9 @@ the 370 flat frames kept flat; on the two banks not used for choosing the rule (
 21000): 219 instead of 217 of 235, flat frames 98 of 122 unchanged.  The stage decides
 on few frames: where it fitted a verdict on any frame (also those the outline decided),
 41 of 43 sloped frames had the right sign; the two conflicts with a deciding outline
-were the outline's.  Cost: 8.8 ms median, p95 11.6, per 640x480 frame (the whole
+were the outline's.  ``min_contrast`` 10 instead of 14 loses all five fixes (617 / 329:
+more grass texture passes, bars grow into blobs that are not thin, and 17096 keeps 69
+candidates instead of 94).  Cost: 8.8 ms median, p95 11.6, per 640x480 frame (the whole
 ``bending`` method took 87 ms in the same run on this slow machine), only on the frames
 the outline leaves undecided.
 """

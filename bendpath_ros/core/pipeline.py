@@ -466,10 +466,10 @@ def _post_slope(image: np.ndarray, near: EdgePlane, outline: OutlineSlope | None
     rows; median error 1.6 px on the generated frames, but 14 px at the 90th percentile)
     and the board plane's vanishing point row (4.6 px median).  Without an outline
     profile, or when they differ by more than ``PostConfig.horizon_agree_frac`` of the
-    image height, there is no verdict (measured on the six banks of 200 generated frames
-    and two held-out banks: the two flat frames the stage broke had the horizons 18 and
-    148 px apart, the seven it fixed 0.3-16.7 px; at 2.5 % five fixes stay, no flat frame
-    breaks).  The focal length is the outline's prior.
+    image height, there is no verdict.  Measured while choosing it (six banks of 200
+    generated frames and two held-out banks, a first version of the post detector): the
+    two flat frames the stage then broke had the two rows 18 and 148 px apart, the seven
+    sloped frames it fixed 0.3-16.7 px.  The focal length is the outline's prior.
     """
     if outline is None or outline.profile is None or abs(near.vp[2]) < 1e-12:
         return None
@@ -643,6 +643,8 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
             dom.slope_rad is None or abs(dom.slope_rad) <= cfg.slope.dead_band_rad):
         posts = _post_slope(image, planes[0], outline, cfg)
         if posts is not None and posts.decides:
+            # Half the layout confidence, like a crest's: the stage speaks on few, weak
+            # frames (where it fitted a verdict, 41 of 43 sloped frames were right).
             dom = DominantSlope(posts.slope_rad,
                                 motion_for_slope(posts.slope_rad, cfg.slope.dead_band_rad),
                                 0.5 * float(np.clip(van.confidence, 0.0, 1.0)),
