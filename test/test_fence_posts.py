@@ -115,6 +115,14 @@ def test_bad_input_gives_an_error_or_no_verdict():
     assert len(detect_posts(np.zeros((50, 60, 3), np.uint8))) == 0
     noise = np.random.default_rng(0).integers(0, 256, (240, 320, 3), dtype=np.uint8)
     assert len(detect_posts(noise, PostConfig(max_posts=10))) <= 10
+    stripes = np.zeros((480, 640, 3), np.uint8)
+    stripes[50:400, 8:-8:24] = 255                 # 26 bars: capped to the 10 tallest
+    assert len(detect_posts(stripes, PostConfig(max_posts=10))) == 10
+    stripes[50:400, 8:-8:4] = 255                  # a striped texture is no post
+    assert len(detect_posts(stripes)) == 0
+    same = FencePosts(np.arange(8.0), np.full(8, 300.0), np.full(8, 200.0))
+    res = post_height_slope(same, 100.0, 500.0, 240.0)   # one foot row: no hinge to find
+    assert res is None or not res.decides
     empty = FencePosts(np.zeros(0), np.zeros(0), np.zeros(0))
     assert post_height_slope(empty, 100.0, 500.0, 120.0) is None
     cam = _camera()
