@@ -151,3 +151,19 @@ def test_pipeline_uses_the_posts_where_the_outline_leaves_a_bend_undecided():
     off = PipelineConfig(posts=PostConfig(enabled=False))
     res_off = understand(scene.image, 'bending', off)
     assert res_off.details['post_slope'] is None
+
+
+def test_robust_grid_lsq_finds_the_break_and_drops_the_outlier():
+    from bendpath_ros.core._fit import robust_grid_lsq
+    u = np.linspace(0.0, 1.0, 41)
+    r = 1.0 + 2.0 * np.clip(u - 0.6, 0.0, None)
+    r[5] = 9.0                                   # one bar that is no post
+    grid = np.linspace(0.1, 0.9, 17)             # contains the break 0.6
+    basis = np.stack([np.ones((grid.size, u.size)),
+                      np.clip(u[None, :] - grid[:, None], 0.0, None)], axis=2)
+    coef, rss, best, keep = robust_grid_lsq(basis, r, min_keep=5, iters=4, mad_floor=0.03)
+    assert grid[best] == pytest.approx(0.6)
+    assert coef[best] == pytest.approx([1.0, 2.0], abs=1e-6)
+    assert not keep[5] and keep.sum() == u.size - 1 and rss[best] < 1e-12
+    with pytest.raises(ValueError):
+        robust_grid_lsq(basis, r, min_keep=5, iters=0, mad_floor=0.03)

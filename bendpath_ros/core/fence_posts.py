@@ -64,6 +64,7 @@ import cv2
 import numpy as np
 
 from bendpath_ros.core._config import param
+from bendpath_ros.core._fit import robust_grid_lsq
 
 
 @dataclass(frozen=True)
@@ -235,27 +236,6 @@ def rectified_rows(rows: np.ndarray, near_row: float, focal_px: float, cy: float
     return focal_px * np.tan(np.arctan((np.asarray(rows, float) - cy) / focal_px) - tilt)
 
 
-def _hinge_fit(u: np.ndarray, r: np.ndarray, grid: np.ndarray, min_posts: int,
-               iters: int = 4):
-    """Best ``r = k + c (u - u_b)+`` over ``grid`` (grid[0] = no hinge), robust refits."""
-    keep = np.ones(u.size, bool)
-    basis = np.stack([np.ones((grid.size, u.size)),
-                      np.clip(u[None, :] - grid[:, None], 0.0, None)], axis=2)
-    for _ in range(iters):
-        xk = basis[:, keep]
-        xtx = np.einsum('gni,gnj->gij', xk, xk) + np.eye(2) * 1e-9
-        coef = np.linalg.solve(xtx, np.einsum('gni,n->gi', xk, r[keep])[..., None])[..., 0]
-        res = np.einsum('gni,gi->gn', basis, coef) - r[None, :]
-        rss = (res[:, keep] ** 2).sum(axis=1)
-        g = int(np.argmin(rss))
-        mad = 1.4826 * float(np.median(np.abs(res[g][keep]))) + 0.03
-        new_keep = np.abs(res[g]) < 2.5 * mad
-        if new_keep.sum() < min_posts or np.array_equal(new_keep, keep):
-            break
-        keep = new_keep
-    return coef[g], float(grid[g]), float(rss[g]), float(rss[0]), keep
-
-
 def post_height_slope(posts: FencePosts, near_row: float, focal_px: float, cy: float,
                       config: PostConfig | None = None, dead_band_rad: float = 0.0,
                       max_abs_slope_rad: float = math.radians(35.0)) -> PostSlope | None:
@@ -287,7 +267,12 @@ def post_height_slope(posts: FencePosts, near_row: float, focal_px: float, cy: f
     # hinges at the posts themselves (exact when the slope starts at a post) and between
     grid = np.concatenate([[us[-1] + 1e-9], np.unique(np.concatenate(
         [us[1:-1], np.linspace(us[1], us[-2], cfg.break_grid)]))])
-    (k, c), u_b, rss, rss0, keep = _hinge_fit(u, ratio, grid, need)
+    # r = k + c (u - u_b)+ for every u_b of the grid (grid[0]: no hinge), robust refits
+    basis = np.stack([np.ones((grid.size, u.size)),
+                      np.clip(u[None, :] - grid[:, None], 0.0, None)], axis=2)
+    coef, rss_all, best, keep = robust_grid_lsq(basis, ratio, min_keep=need, iters=4,
+                                                mad_floor=0.03)
+    (k, c), u_b, rss, rss0 = coef[best], float(grid[best]), rss_all[best], rss_all[0]
     far = keep & (u > u_b)
     n_far, n_near = int(far.sum()), int((keep & (u <= u_b)).sum())
     k2 = k - c * u_b

@@ -212,6 +212,7 @@ import cv2
 import numpy as np
 
 from bendpath_ros.core._config import param
+from bendpath_ros.core._fit import robust_grid_lsq
 from bendpath_ros.core.lines import prepare_bgr
 from bendpath_ros.core.slope import (
     DominantSlope,
@@ -869,25 +870,10 @@ def _headings(track: PathTrack, vp: np.ndarray, vp2: np.ndarray, f: float,
 
 def _hinge_fit(y: np.ndarray, wv: np.ndarray, grid: np.ndarray, iters: int = 3):
     """Best ``w = A + B y + C (y_b - y)+`` over the break rows ``grid`` (batched LSQ, robust)."""
-    keep = np.ones(y.size, bool)
     basis = np.stack([np.ones((grid.size, y.size)), np.broadcast_to(y, (grid.size, y.size)),
                       np.clip(grid[:, None] - y[None, :], 0.0, None)], axis=2)  # (G, N, 3)
-    best = None
-    for _ in range(iters):
-        xk = basis[:, keep]
-        xtx = np.einsum('gni,gnj->gij', xk, xk) + np.eye(3) * 1e-9
-        coef = np.linalg.solve(xtx, np.einsum('gni,n->gi', xk, wv[keep])[..., None])[..., 0]
-        res = np.einsum('gni,gi->gn', basis, coef) - wv[None, :]
-        rss = (res[:, keep] ** 2).sum(axis=1)
-        g = int(np.argmin(rss))
-        best = (coef[g], float(grid[g]), float(rss[g]), keep.copy())
-        r = res[g]
-        mad = 1.4826 * float(np.median(np.abs(r[keep]))) + 0.5
-        new_keep = np.abs(r) < 2.5 * mad
-        if new_keep.sum() < 8 or np.array_equal(new_keep, keep):
-            break
-        keep = new_keep
-    return best
+    coef, rss, g, keep = robust_grid_lsq(basis, wv, min_keep=8, iters=iters, mad_floor=0.5)
+    return coef[g], float(grid[g]), float(rss[g]), keep
 
 
 def _g_between_rows(near_row: float, far_row: float, x_v: float, f: float, c: np.ndarray
