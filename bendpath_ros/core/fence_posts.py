@@ -50,7 +50,11 @@ on few frames: where it fitted a verdict on any frame (also those the outline de
 41 of 43 sloped frames had the right sign; the two conflicts with a deciding outline
 were the outline's.  ``min_contrast`` 10 instead of 14 loses all five fixes (617 / 329:
 more grass texture passes, bars grow into blobs that are not thin, and 17096 keeps 69
-candidates instead of 94).  Cost: 8.8 ms median, p95 11.6, per 640x480 frame (the whole
+candidates instead of 94).  Measured and not kept: the horizon fitted by the posts
+themselves (the row within +/-10 or +/-20 px of the outline's that fits the post ratios
+best) -- 6 / 7 sloped frames right instead of 5, but 22 / 55 flat frames broken instead
+of 1 (a shifted horizon makes near posts look like a slope; the held-out banks: 3 / 4
+right, 4 / 19 broken).  Cost: 8.8 ms median, p95 11.6, per 640x480 frame (the whole
 ``bending`` method took 87 ms in the same run on this slow machine), only on the frames
 the outline leaves undecided.
 """
