@@ -197,6 +197,18 @@ thickness against the near plane's prediction for a sideways strip does not sepa
 missed up-slopes (ratio 1.0-7) from the flat frames that get a band (0.06-64 on 70 of
 them): near the horizon the prediction vanishes and any thickness looks large.
 
+Session 7 (base 622 / 328 on the six banks, 219 / 98 on the unused banks 19000 and 21000,
+with the fence-post stage of :mod:`~bendpath_ros.core.fence_posts`): crests found from a
+drop of 0.06 instead of ``crest_min_drop_frac`` 0.085 catch far crests (9058, 11179,
+13129, 15097, 17140: the path ends only 6-8 % of the image height below the horizon) but
+also flat paths that end there, 628 / 313.  Fence posts separate them on these frames:
+a hidden down-slope hides the feet of the posts beyond its crest, a flat path's fence
+goes on, so a crest with two or more posts beyond its end on the near plane's height
+ratio (0.6-1.5 x that of the posts before it) is dropped.  Vetoing only the new crests
+(drop 0.06-0.085): 628 / 324, but 219 / 97 on the unused banks (no gain there); vetoing
+all crests: 624 / 329 and 217 / 99 (on bends the track ends before the crest, and the
+posts beyond it still stand on the near plane).  Neither kept.
+
 The outline's far plane (the fitted rows above the break row of a deciding profile,
 :func:`far_section_polygon`) is reported by the pipeline as a bending surface with the
 outline's G and its tilted 3D quad, so that the published surfaces carry the slope the
