@@ -91,6 +91,10 @@ def test_detect_posts_finds_bars_and_joins_the_pieces_a_rail_cuts():
     assert x2 == pytest.approx(200.5, abs=1) and (f2, t2) == (150, 80)
     bgr = np.dstack([_bar_image()] * 3)
     assert len(detect_posts(bgr)) == 2
+    deep = _bar_image().astype(np.uint16) * 257          # mono16 of the same scene
+    again = detect_posts(deep)
+    assert sorted(zip(again.foot, again.top, strict=True)) == sorted(
+        zip(posts.foot, posts.top, strict=True))
 
 
 def test_detected_posts_of_a_rendered_fence_have_the_scene_height_ratio():

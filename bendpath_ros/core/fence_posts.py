@@ -69,6 +69,7 @@ import numpy as np
 
 from bendpath_ros.core._config import param
 from bendpath_ros.core._fit import robust_grid_lsq
+from bendpath_ros.core.lines import prepare_bgr
 
 
 @dataclass(frozen=True)
@@ -193,17 +194,17 @@ def _join_pieces(x: np.ndarray, top: np.ndarray, foot: np.ndarray, width: np.nda
 
 
 def detect_posts(image: np.ndarray, config: PostConfig | None = None) -> FencePosts:
-    """Find thin vertical bars (fence posts) in a BGR or grey uint8 image (module docstring).
+    """Find thin vertical bars (fence posts) in an image (module docstring).
 
-    Returns at most :attr:`PostConfig.max_posts` candidates (the tallest), none touching
-    the image border.  Raises ``ValueError`` for an image that is not 2-D or 3-D.
+    Any image :func:`~bendpath_ros.core.lines.prepare_bgr` takes.  Returns at most
+    :attr:`PostConfig.max_posts` candidates (the tallest), none touching the image border.
+    Raises ``ValueError`` for an unsupported shape or an image smaller than 3x3.
     """
     cfg = config or PostConfig()
     img = np.asarray(image)
-    if img.ndim not in (2, 3) or img.shape[0] < 3 or img.shape[1] < 3:
-        raise ValueError(f'detect_posts needs an (H, W) or (H, W, C) image, got {img.shape}')
-    if img.dtype != np.uint8:
-        img = np.clip(img, 0, 255).astype(np.uint8)
+    if img.ndim < 2 or img.shape[0] < 3 or img.shape[1] < 3:
+        raise ValueError(f'detect_posts needs an image of at least 3x3 pixels, got {img.shape}')
+    img = prepare_bgr(img)[0]     # grey, BGRA, uint16, float: as every stage sees them
     h, w = img.shape[:2]
     bar = (_bar_response(img, cfg.max_width_px) > cfg.min_contrast).astype(np.uint8)
     bar = cv2.morphologyEx(bar, cv2.MORPH_OPEN, np.ones((5, 1), np.uint8))
