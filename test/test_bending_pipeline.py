@@ -141,6 +141,7 @@ def test_segment_cli_masks_overlay_json_and_bad_file(tmp_path, scenes, capsys):
     assert set(data) == {'up'}
     entry = data['up']
     assert entry['motion'] == 'accelerate' and entry['slope'] > 0
+    assert entry['slope_source'] == 'outline profile'
     assert 0.0 <= entry['confidence'] <= 1.0
     assert all({'kind', 'polygon', 'slope', 'quad_3d'} <= set(s) for s in entry['surfaces'])
     # All inputs good -> status 0.

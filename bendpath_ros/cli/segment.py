@@ -19,11 +19,11 @@ side, 4 right side, 5 overhead).  With --overlay also DIR/<stem>_overlay.png (su
 lines, vanishing points, slope and motion) and DIR/<stem>_3d.png (the reconstruction seen
 from a second viewpoint).  With --json FILE also {"<stem>": {"slope": G in radians or
 null, "motion": "brake" | "accelerate" | "maintain" | null, "confidence": 0..1,
-"surfaces": [...]}}: the dominant sloping gradient (positive = uphill ahead) and the
-Table 3 motion of that single image.  Inputs sharing a stem (one image per folder, such
-as <id>/rgb.jpg) are named by their folders and stem instead (<id>_rgb), so none is
-overwritten.  A bad input is reported by name on stderr, the others are still processed,
-and the exit status is then 1.
+"surfaces": [...], "slope_source": ...}}: the dominant sloping gradient (positive =
+uphill ahead), the Table 3 motion of that single image and the stage that decided it.
+Inputs sharing a stem (one image per folder, such as <id>/rgb.jpg) are named by their
+folders and stem instead (<id>_rgb), so none is overwritten.  A bad input is reported by
+name on stderr, the others are still processed, and the exit status is then 1.
 """
 
 
@@ -56,12 +56,18 @@ def surface_json(s) -> dict:
 
 
 def result_json(r) -> dict:
-    """Return the per-image JSON entry of design.md (plus method and timings)."""
+    """Return the per-image JSON entry of design.md (plus method, slope source, timings).
+
+    ``slope_source`` names the stage that decided the slope
+    (:func:`~bendpath_ros.core.pipeline.slope_source`, as in perceive's diagnostics).
+    """
+    from bendpath_ros.core.pipeline import slope_source
+
     return {'slope': _num(r.slope_rad), 'motion': r.motion,
             'confidence': float(r.confidence), 'surfaces': [surface_json(s)
                                                             for s in r.surfaces],
-            'method': r.method, 'timings_ms': {k: round(float(v), 3)
-                                               for k, v in r.timings_ms.items()}}
+            'method': r.method, 'slope_source': slope_source(r),
+            'timings_ms': {k: round(float(v), 3) for k, v in r.timings_ms.items()}}
 
 
 def run(args) -> int:
