@@ -11,10 +11,12 @@ with |true slope| > 3 deg; an estimate inside the dead band counts as no sign) a
 median absolute error in degrees.  A second table splits the sign accuracy by scene kind
 (fence style, kerb boards, bend), a third by the verdict of the outline stage
 (``details['outline_slope']``: a clear profile, a crest, a weak profile left to the
-board-width stage, no outline) with the flat frames kept flat.  ``--misses`` lists every
-sloped frame whose sign is wrong and every flat frame not kept flat (seed, truth, estimate,
-verdict, scene), the list to start from when working on the estimator; ``--jobs N`` runs
-the frames in N processes (same numbers, each process single-threaded).
+board-width stage, no outline) with the flat frames kept flat, a fourth by the stage that
+decided the slope (``slope_source``: outline, board width, fence posts, ...).
+``--misses`` lists every sloped frame whose sign is wrong and every flat frame not kept
+flat (seed, truth, estimate, verdict, scene), the list to start from when working on the
+estimator; ``--jobs N`` runs the frames in N processes (same numbers, each process
+single-threaded).
 """
 
 from __future__ import annotations
@@ -39,12 +41,13 @@ def evaluate_frame(seed: int) -> tuple:
     """Understand ``random_spec(seed)`` with every estimator of :func:`_configs`.
 
     Returns ``(true slope, {estimator: G or None}, fence style, kerb?, bend?, outline
-    verdict, seed, outline reason)``.
+    verdict, seed, outline reason, slope source)`` (the last: the stage that decided the
+    ``'rays'`` slope, :func:`~bendpath_ros.core.pipeline.slope_source`).
     """
     import cv2
 
     from bendpath_ros.core.path_outline import outline_decides
-    from bendpath_ros.core.pipeline import understand
+    from bendpath_ros.core.pipeline import slope_source, understand
     from bendpath_ros.core.synthetic import random_spec, render_scene
 
     cv2.setNumThreads(1)
@@ -56,7 +59,7 @@ def evaluate_frame(seed: int) -> tuple:
                else 'weak profile' if out.profile is not None else 'no outline')
     s = sc.spec
     return (sc.slope_rad, est, s.fence_style, s.kerb_width_m > 0, s.bend_curvature != 0.0,
-            verdict, int(seed), '' if out is None else out.reason)
+            verdict, int(seed), '' if out is None else out.reason, slope_source(res['rays']))
 
 
 def _frames(seeds: list[int], jobs: int) -> list[tuple]:
@@ -79,6 +82,22 @@ def _print_misses(rows: list[tuple], db: float) -> None:
             shown = '-' if g is None else f'{np.rad2deg(g):+.1f}'
             print(f'| {r[6]} | {t:+.1f} | {shown} | {r[5]} | {r[7] or "-"} | {r[2]}, '
                   f'{"kerb" if r[3] else "no kerb"}, {"bend" if r[4] else "straight"} |')
+
+
+def _kind_table(title: str, kinds: np.ndarray, order, ok: tuple) -> None:
+    """Print sign right (abs. true > 3 deg) and kept flat (< 1 deg) per kind of frame."""
+    sign_ok, big, kept, flat = ok
+    print()
+    print(f'| {title} | n | n with abs. true > 3 deg | sign right | '
+          'n flat (abs. true < 1 deg) | kept flat |')
+    print('|---|---|---|---|---|---|')
+    for kind in order:
+        sel = kinds == kind
+        if sel.any():
+            sg = f'{sign_ok[sel & big].mean():.3f}' if (sel & big).any() else '-'
+            kf = f'{kept[sel & flat].mean():.3f}' if (sel & flat).any() else '-'
+            print(f'| {kind} | {sel.sum()} | {(sel & big).sum()} | {sg} | {(sel & flat).sum()} '
+                  f'| {kf} |')
 
 
 def main(argv=None) -> int:
@@ -134,20 +153,12 @@ def main(argv=None) -> int:
                     print(f'| {fence}, {"kerb" if kerb else "no kerb"}, '
                           f'{"bend" if bend else "straight"} | {sel.sum()} | '
                           f'{sign_ok[sel].mean():.3f} |')
-    print()
-    print('| outline verdict (rays) | n | n with abs. true > 3 deg | sign right | '
-          'n flat (abs. true < 1 deg) | kept flat |')
-    print('|---|---|---|---|---|---|')
-    kinds = np.array([r[5] for r in rows])
-    flat = np.abs(true) < 1.0
     kept = np.abs(np.where(np.isfinite(est), est, 0.0)) <= db
-    for kind in ('profile', 'crest', 'weak profile', 'no outline', 'no board plane'):
-        sel = kinds == kind
-        if sel.any():
-            sg = f'{sign_ok[sel & big].mean():.3f}' if (sel & big).any() else '-'
-            kf = f'{kept[sel & flat].mean():.3f}' if (sel & flat).any() else '-'
-            print(f'| {kind} | {sel.sum()} | {(sel & big).sum()} | {sg} | {(sel & flat).sum()} '
-                  f'| {kf} |')
+    ok = (sign_ok, big, kept, np.abs(true) < 1.0)
+    _kind_table('outline verdict (rays)', np.array([r[5] for r in rows]),
+                ('profile', 'crest', 'weak profile', 'no outline', 'no board plane'), ok)
+    sources = np.array([r[8] for r in rows])
+    _kind_table('slope source (rays)', sources, sorted(set(sources.tolist())), ok)
     if args.misses:
         print()
         _print_misses(rows, db)
