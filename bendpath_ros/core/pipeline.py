@@ -446,12 +446,12 @@ def slope_source(result: SceneUnderstanding) -> str:
     outline = details.get('outline_slope')
     if outline_decides(outline):
         return f'outline {outline.kind}'
+    posts = details.get('post_slope')
+    if posts is not None and posts.decides:  # asked only where the rest left no slope
+        return 'fence posts'
     board = details.get('board_width_slope')
     if board is not None and board.kind in ('far', 'crest'):
         return f'board width {board.kind}'
-    posts = details.get('post_slope')
-    if posts is not None and posts.decides:
-        return 'fence posts'
     if outline is not None and outline.profile is not None:
         return 'horizontal (weak outline)'
     return 'vanishing points'
