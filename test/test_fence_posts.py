@@ -184,3 +184,19 @@ def test_slope_source_names_the_posts_before_a_flat_board_width_verdict():
     assert slope_source(res) == 'fence posts'
     res.details['post_slope'] = SimpleNamespace(decides=False)
     assert slope_source(res) == 'board width far'
+
+
+def test_level_posts_overrule_a_board_width_slope():
+    from bendpath_ros.core.fence_posts import posts_say_level
+    cam = _camera()
+    db = math.radians(2.0)
+    flat = post_height_slope(_posts(cam, 0.0), _horizon_row(cam), cam.focal_px, cam.cy)
+    up = post_height_slope(_posts(cam, 6.0), _horizon_row(cam), cam.focal_px, cam.cy)
+    assert posts_say_level(flat, dead_band_rad=db) and not posts_say_level(up, dead_band_rad=db)
+    # random_spec(13116): flat, the board widths read +15.6 deg; the posts keep it level
+    scene = render_scene(random_spec(13116))
+    res = understand(scene.image, 'bending', PipelineConfig())
+    assert scene.slope_rad == 0.0 and res.motion == 'maintain'
+    assert res.details['posts_level'] and slope_source(res) == 'fence posts level'
+    off = understand(scene.image, 'bending', PipelineConfig(posts=PostConfig(enabled=False)))
+    assert off.motion == 'accelerate'

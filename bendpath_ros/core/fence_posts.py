@@ -41,6 +41,12 @@ fit drops bars whose ratio is below ``fragment_frac`` of the near posts'.  Bars 
 the image border (cut posts) and bars whose foot is above the near horizon (canopy,
 treeline) do not enter.
 
+The same fit also overrules the board-width stage (:func:`posts_say_level`, used by the
+pipeline): where the board widths read a slope but :attr:`PostConfig.min_far` or more
+posts beyond the fitted slope start stand as on the near plane, the frame is level.
+Measured on the six banks: 3 flat frames more kept flat (7052, 13116, 17055), no sloped
+frame lost; on the two unused banks no frame changed.
+
 Measured (``python -m bendpath_ros.evaluation.bending_slope --frames 200 --seed S`` for the
 six banks S = 7000 ... 17000, against the same code without this stage): 622 instead of
 617 of the 671 sloped frames with the right sign (0 made wrong), 328 instead of 329 of
@@ -296,3 +302,20 @@ def post_height_slope(posts: FencePosts, near_row: float, focal_px: float, cy: f
     return PostSlope(slope_rad=slope, near_ratio=float(k), hinge=float(c), n_far=n_far,
                      n_near=n_near, gain=float(gain), deviation=deviation, decides=decides,
                      posts=posts, role=role)
+
+
+def posts_say_level(post: PostSlope, config: PostConfig | None = None,
+                    dead_band_rad: float = 0.0) -> bool:
+    """Tell whether the posts stand as on one plane with the ground here (level ahead).
+
+    A G inside the dead band, the far posts' ratio departing from the near one by less
+    than :attr:`PostConfig.min_deviation`, and enough posts: at least
+    :attr:`PostConfig.min_far` beyond the fitted break, or, when the best fit has no
+    break at all, ``min_far + min_near`` posts on the one plane.
+    """
+    cfg = config or PostConfig()
+    enough = post.n_far >= cfg.min_far or (
+        post.n_far == 0 and post.n_near >= cfg.min_far + cfg.min_near)
+    return bool(post.slope_rad is not None and enough
+                and abs(post.deviation) < cfg.min_deviation
+                and abs(post.slope_rad) <= dead_band_rad)

@@ -50,7 +50,13 @@ from bendpath_ros.core.bending.manhattan import (
 from bendpath_ros.core.bending.pairs import PairConfig, build_pairs
 from bendpath_ros.core.bending.subclusters import SubClusterConfig, assign_subclusters
 from bendpath_ros.core.bending.surfaces import SurfaceConfig, combine
-from bendpath_ros.core.fence_posts import PostConfig, PostSlope, detect_posts, post_height_slope
+from bendpath_ros.core.fence_posts import (
+    PostConfig,
+    PostSlope,
+    detect_posts,
+    post_height_slope,
+    posts_say_level,
+)
 from bendpath_ros.core.forest import ForestConfig
 from bendpath_ros.core.fusion import FusionConfig, understand_auto, understand_forest_method
 from bendpath_ros.core.lines import LineConfig, detect_segments
@@ -433,7 +439,8 @@ def slope_source(result: SceneUnderstanding) -> str:
 
     ``'outline profile'`` / ``'outline crest'`` (core.path_outline decided), ``'board
     width far'`` / ``'board width crest'`` (core.slope's texture gradient), ``'fence
-    posts'`` (core.fence_posts), ``'vanishing points'`` (the Eq. 32 candidates),
+    posts'`` (core.fence_posts) or ``'fence posts level'`` (the posts overruled a
+    board-width slope: level ahead), ``'vanishing points'`` (the Eq. 32 candidates),
     ``'horizontal (weak outline)'`` (an outline too weak to decide and no board-width or
     post verdict) or ``'none'`` (no slope).  For ``auto`` the bending method's details are
     read.
@@ -449,6 +456,8 @@ def slope_source(result: SceneUnderstanding) -> str:
     posts = details.get('post_slope')
     if posts is not None and posts.decides:  # asked only where the rest left no slope
         return 'fence posts'
+    if details.get('posts_level'):
+        return 'fence posts level'
     board = details.get('board_width_slope')
     if board is not None and board.kind in ('far', 'crest'):
         return f'board width {board.kind}'
@@ -638,11 +647,22 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
     if outline is not None:
         dom = choose_slope(dom, outline, None if board_width is None else board_width.kind,
                            van.confidence, cfg.outline, cfg.slope)
-    posts = None
+    posts, level = None, False
+    undecided = dom.slope_rad is None or abs(dom.slope_rad) <= cfg.slope.dead_band_rad
+    board_far = board_width is not None and board_width.kind == 'far'
     if planes and cfg.posts.enabled and not outline_decides(outline, cfg.outline) and (
-            dom.slope_rad is None or abs(dom.slope_rad) <= cfg.slope.dead_band_rad):
+            undecided or board_far):
         posts = _post_slope(image, planes[0], outline, cfg)
-        if posts is not None and posts.decides:
+        level = (posts is not None and not undecided
+                 and posts_say_level(posts, cfg.posts, cfg.slope.dead_band_rad))
+        if level:
+            # The board widths read a slope, but the posts beyond their far band stand as
+            # on the near plane: level (measured: 3 flat frames of the six banks kept flat,
+            # no sloped frame lost, also on the unused banks).
+            dom = DominantSlope(0.0, motion_for_slope(0.0, cfg.slope.dead_band_rad),
+                                0.5 * float(np.clip(van.confidence, 0.0, 1.0)),
+                                float(posts.n_far + posts.n_near), dom.candidates)
+        elif posts is not None and undecided and posts.decides:
             # Half the layout confidence, like a crest's: the stage speaks on few, weak
             # frames (where it fitted a verdict, 41 of 43 sloped frames were right).
             dom = DominantSlope(posts.slope_rad,
@@ -673,6 +693,7 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
         'outline_slope': outline,
         'outline_surface': far[0] if far else None,
         'post_slope': posts,
+        'posts_level': level,
         'mvp_refined': mvp_ref,
         'mvp_refined_support': mvp_support,
         'board_planes': planes,
