@@ -491,6 +491,32 @@ def _post_slope(image: np.ndarray, near: EdgePlane, outline: OutlineSlope | None
                              cfg.slope.dead_band_rad, cfg.slope.max_abs_slope_rad)
 
 
+def _with_posts(dom: DominantSlope, posts: PostSlope | None, undecided: bool,
+                vp_confidence: float, cfg: PipelineConfig) -> tuple[DominantSlope, bool]:
+    """Apply the post verdict to the frame's slope; also tell whether it made it level.
+
+    On a frame the other stages left undecided, a deciding post fit gives the slope.  Where
+    the board widths read a slope, posts that stand as on the near plane
+    (:func:`~bendpath_ros.core.fence_posts.posts_say_level`) make the frame level
+    (measured: 3 flat frames of the six banks kept flat, no sloped frame lost, also on the
+    unused banks).  The confidence is half the layout confidence, like a crest's: the stage
+    speaks on few, weak frames (where it fitted a verdict, 41 of 43 sloped frames were
+    right).
+    """
+    if posts is None:
+        return dom, False
+    level = not undecided and posts_say_level(posts, cfg.posts, cfg.slope.dead_band_rad)
+    if level:
+        g = 0.0
+    elif undecided and posts.decides:
+        g = float(posts.slope_rad)
+    else:
+        return dom, False
+    return DominantSlope(g, motion_for_slope(g, cfg.slope.dead_band_rad),
+                         0.5 * float(np.clip(vp_confidence, 0.0, 1.0)),
+                         float(posts.n_far + posts.n_near), dom.candidates), level
+
+
 def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnderstanding:
     """Run the bending method of the paper (Sec. 3); see :func:`understand`."""
     timer = _Timer()
@@ -653,22 +679,7 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
     if planes and cfg.posts.enabled and not outline_decides(outline, cfg.outline) and (
             undecided or board_far):
         posts = _post_slope(image, planes[0], outline, cfg)
-        level = (posts is not None and not undecided
-                 and posts_say_level(posts, cfg.posts, cfg.slope.dead_band_rad))
-        if level:
-            # The board widths read a slope, but the posts beyond their far band stand as
-            # on the near plane: level (measured: 3 flat frames of the six banks kept flat,
-            # no sloped frame lost, also on the unused banks).
-            dom = DominantSlope(0.0, motion_for_slope(0.0, cfg.slope.dead_band_rad),
-                                0.5 * float(np.clip(van.confidence, 0.0, 1.0)),
-                                float(posts.n_far + posts.n_near), dom.candidates)
-        elif posts is not None and undecided and posts.decides:
-            # Half the layout confidence, like a crest's: the stage speaks on few, weak
-            # frames (where it fitted a verdict, 41 of 43 sloped frames were right).
-            dom = DominantSlope(posts.slope_rad,
-                                motion_for_slope(posts.slope_rad, cfg.slope.dead_band_rad),
-                                0.5 * float(np.clip(van.confidence, 0.0, 1.0)),
-                                float(posts.n_far + posts.n_near), dom.candidates)
+        dom, level = _with_posts(dom, posts, undecided, van.confidence, cfg)
     timer.lap('slope')
 
     far = _outline_surface(outline, dom, van.mvp, shape, depth_d, cfg.outline)
