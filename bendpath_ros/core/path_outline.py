@@ -209,6 +209,29 @@ ratio (0.6-1.5 x that of the posts before it) is dropped.  Vetoing only the new 
 all crests: 624 / 329 and 217 / 99 (on bends the track ends before the crest, and the
 posts beyond it still stand on the near plane).  Neither kept.
 
+Session 8, measured and not kept: a 3D path-model fit for the frames the outline leaves
+undecided (343 of the 1200 frames: 56 sloped, 257 flat), prototyped outside the package.
+The path is a straight start (the near track's edge lines through the board plane's
+vanishing point give heading, offset and width in camera heights) followed by a circular
+arc (bend start, curvature), on the near plane up to a slope line ``Z = z_s`` and on a plane
+of gradient ``theta`` beyond it (a down-slope hides what lies below its crest line); each
+hypothesis is projected with the focal prior and scored on the vertically closed path
+score: for both edges the score inside (0.3 of the width from the centre) minus outside
+(0.7), minus a cost of 2 per unit of edge length, the smaller of the two edges counted,
+weighted by image arc length, plus a penalty for a centre line on ground.  A coarse grid
+(71 bends x 8 slope starts x 7 gradients) with a batched hill climb per family (flat,
+up, down) finds the best hypothesis of each family.  It does follow bends past their
+apex (11114, 17153, 15040, 17086: the up family beats the others by 900-2000), but on flat
+bends the flat family fits worse than a small slope -- the unknown focal length and camera
+roll bend the far path's image (a circle on the wrong focal length back-projects to an
+ellipse) and a slope absorbs it; a hidden far part (down-slope) escapes the edge cost where
+the model is off.  Best verdict rules on the undecided frames (winner beats both other
+families by a margin T, abs(theta) >= 4 deg): +11 sloped frames right for 14 flat frames
+lost (T = 600), +6 for 5 (T = 1000); requiring the weak profile's or the posts' sign as
+well: +2 for 3-4.  De-rolling the score by the best of three rolls (+-1.2 deg) and charging
+hidden samples the edge cost, tried on five frames, left the flat bends 9039 and 11198
+rising and 15088 falling.  About 1.7-2 s per frame in numpy.
+
 The outline's far plane (the fitted rows above the break row of a deciding profile,
 :func:`far_section_polygon`) is reported by the pipeline as a bending surface with the
 outline's G and its tilted 3D quad, so that the published surfaces carry the slope the
