@@ -34,6 +34,8 @@
     hold_time: 0.5
     # frames with a lower slope confidence do not update the smoothed slope [0.0, 1.0]
     min_confidence: 0.2
+    # time constant of the moving average of the path mask, s (0 = off: every frame publishes its own mask) [0.0, 10.0]
+    mask_smoothing_tau: 0.0
     # publish bendpath/overlay (bgr8 labels over the image)
     publish_overlay: true
     # overlay: weight of the label colours [0.0, 1.0]

@@ -209,3 +209,43 @@ def test_session_resets_when_stamps_go_back():
     session.update(5.0, 0.2, 1.0)
     assert session.update(5.1, 0.0, 1.0)[0] < 0.2
     assert session.update(1.0, 0.0, 1.0)[0] == 0.0  # new sequence, no smoothing carried
+
+
+def masked_scene(mask, confidence):
+    return SceneUnderstanding('auto', mask.shape, mask, slope_rad=None, confidence=confidence)
+
+
+def test_session_mask_smoothing_bridges_a_weak_frame_and_follows_a_confident_one():
+    path = np.zeros((6, 8), np.uint8)
+    path[2:, 2:6] = 1                     # path floor
+    path[:, 0] = 3                        # left side
+    empty = np.zeros_like(path)
+    frames = iter([masked_scene(path, 1.0), masked_scene(empty, 0.2),
+                   masked_scene(empty, 1.0), masked_scene(empty, 1.0)])
+    session = PerceptionSession(config=SessionConfig(mask_smoothing_tau=0.1, hold_time=0.5),
+                                understand=lambda image, method, config: next(frames))
+    img = np.zeros((6, 8), np.uint8)
+    assert np.array_equal(session.process(img, 0.0).scene.mask, path)
+    # weight (1 - e^-1) * 0.2 = 0.13: the path survives a weak frame without it (label 1),
+    # the frame's own labels stay elsewhere
+    weak = session.process(img, 0.1).scene.mask
+    assert np.array_equal(weak == 1, path == 1) and not (weak == 3).any()
+    # two confident frames without path: 0.87 -> 0.32 -> 0.12, the path is gone
+    assert (session.process(img, 0.2).scene.mask == 0).all()
+    assert (session.process(img, 0.3).scene.mask == 0).all()
+
+
+def test_session_mask_smoothing_is_off_by_default_and_restarts_after_a_gap():
+    path = np.zeros((4, 4), np.uint8)
+    path[2:] = 2
+    session = PerceptionSession(understand=lambda *a, **k: masked_scene(np.zeros_like(path), 1))
+    assert SessionConfig().mask_smoothing_tau == 0.0
+    session.smooth_mask(0.0, path, 1.0)   # the state is only used when tau > 0
+    assert (session.process(path, 0.1).scene.mask == 0).all()
+    smooth = PerceptionSession(config=SessionConfig(mask_smoothing_tau=10.0, hold_time=0.5))
+    smooth.smooth_mask(0.0, path, 1.0)
+    assert (smooth.smooth_mask(0.1, np.zeros_like(path), 1.0) == 1)[2:].all()  # slow average
+    assert (smooth.smooth_mask(0.7, np.zeros_like(path), 1.0) == 0).all()      # gap: restart
+    assert smooth.smooth_mask(0.8, np.zeros((3, 3), np.uint8), 1.0).shape == (3, 3)
+    with pytest.raises(ValueError):
+        SessionConfig(mask_smoothing_tau=-1.0)

@@ -15,6 +15,24 @@ adds what needs time:
   that the slope is NaN with confidence 0, which the advisor treats as "perception
   failed" (brake to a safe speed).  One bad frame therefore does not brake the robot.
 
+- **mask smoothing** (off by default, ``mask_smoothing_tau`` > 0 turns it on; beyond the
+  papers): the path indicator of the label mask (labels 1 and 2) is an exponential moving
+  average over the frames, the newest frame weighted ``(1 - exp(-dt / tau))`` times its
+  confidence (:class:`~bendpath_ros.core.forest.temporal.RoadSmoother`'s update with a
+  frame-rate-free weight); pixels at or above 0.5 are path.  The published mask then
+  takes the smoothed path: pixels that turn path become label 1, pixels that stop being
+  path label 0; the surfaces (polygons, slopes) stay those of the frame.  A gap longer
+  than ``hold_time`` or a change of the image size restarts it.  Measured with
+  ``python -m bendpath_ros.evaluation.mask_smoothing --frames 60 --seeds 3,4,5`` (three
+  generated drives at 10 Hz, 0.4 m per frame; per-frame path IoU against the true mask,
+  mean / 10th percentile, the per-frame masks of the same run as baseline): ``auto``
+  0.936 / 0.830 without, 0.953 / 0.920 with ``tau = 0.144`` s (weight 0.5 per frame),
+  0.954 / 0.919 with 0.25 s; ``bending`` (drive 3) 0.825 / 0.792 without, 0.821 / 0.784
+  with 0.144 s.  It stays off by default:
+  the drives are generated and no real sequence with ground truth is at hand, and a
+  moving average lags behind a bend coming into view; 0.15 s is the value to try with
+  ``auto`` and ``forest``.
+
 Stamps go backwards when a bag loops: the state is then reset.
 """
 
@@ -23,11 +41,11 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from bendpath_ros.core.types import SceneUnderstanding
+from bendpath_ros.core.types import PATH_LABELS, Label, SceneUnderstanding
 
 
 def _meta(description: str, lo: float | None = None, hi: float | None = None) -> dict:
@@ -49,11 +67,14 @@ class SessionConfig:
         'keep the last slope this long when a frame has no evidence, s', 0.0, 10.0))
     min_confidence: float = field(default=0.2, metadata=_meta(
         'frames with a lower slope confidence do not update the smoothed slope', 0.0, 1.0))
+    mask_smoothing_tau: float = field(default=0.0, metadata=_meta(
+        'time constant of the moving average of the path mask, s (0 = off: every frame '
+        'publishes its own mask)', 0.0, 10.0))
 
     def __post_init__(self) -> None:
         if self.method not in ('bending', 'forest', 'auto'):
             raise ValueError(f"method={self.method!r} is not 'bending', 'forest' or 'auto'")
-        for name in ('smoothing_tau', 'hold_time', 'min_confidence'):
+        for name in ('smoothing_tau', 'hold_time', 'min_confidence', 'mask_smoothing_tau'):
             value = getattr(self, name)
             lo, hi = self.__dataclass_fields__[name].metadata['range']
             if not isinstance(value, (int, float)) or not lo <= value <= hi:
@@ -111,7 +132,9 @@ class PerceptionSession:
         self.reset()
 
     def reset(self) -> None:
-        """Forget the temporal state (smoothed slope and last stamp)."""
+        """Forget the temporal state (smoothed slope, smoothed mask and last stamp)."""
+        self._road: np.ndarray | None = None
+        self._road_t: float | None = None
         self._slope = math.nan
         self._confidence = 0.0
         self._last_valid_t: float | None = None
@@ -133,8 +156,37 @@ class PerceptionSession:
         scene = self._understand(image, method=self.config.method,
                                  config=self.pipeline_config)
         processing_ms = (time.perf_counter() - start) * 1e3
+        if self._last_t is not None and stamp < self._last_t:
+            self.reset()
+        if self.config.mask_smoothing_tau > 0:
+            scene = replace(scene, mask=self.smooth_mask(stamp, scene.mask, scene.confidence))
         slope, confidence = self.update(stamp, scene.slope_rad, scene.confidence)
         return FrameResult(stamp, scene, slope, confidence, processing_ms)
+
+    def smooth_mask(self, stamp: float, mask: np.ndarray, confidence: float) -> np.ndarray:
+        """Fold one label mask into the smoothed path; return the mask to publish.
+
+        See the module docstring (mask smoothing).  The first frame, a gap longer than
+        ``hold_time``, a stamp going backwards or a new image size start from the frame.
+        """
+        cfg = self.config
+        road = np.isin(mask, PATH_LABELS)
+        fresh = (self._road is None or self._road.shape != road.shape or self._road_t is None
+                 or not 0.0 <= stamp - self._road_t <= cfg.hold_time)
+        conf = float(confidence) if confidence is not None and math.isfinite(confidence) \
+            else 0.0
+        if fresh:
+            self._road = road.astype(np.float32)
+        else:
+            weight = (1.0 - math.exp(-(stamp - self._road_t) / cfg.mask_smoothing_tau)) \
+                * min(max(conf, 0.0), 1.0)
+            self._road += np.float32(weight) * (road - self._road)
+        self._road_t = stamp
+        smooth = self._road >= 0.5
+        out = mask.copy()
+        out[smooth & ~road] = Label.PATH_FLOOR
+        out[~smooth & road] = Label.UNCLASSIFIED
+        return out
 
     def update(self, stamp: float, slope: float | None,
                confidence: float) -> tuple[float, float]:
