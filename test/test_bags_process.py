@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -188,3 +189,30 @@ def test_compressed_input_gives_full_size_outputs(tmp_path):
     assert [stamp_of(m) for _, _, m in topics['/bendpath/mask']] == \
         [stamp_ns(i, 5.0, START) for i in range(4)]
     assert {(m.width, m.height) for _, _, m in topics['/bendpath/mask']} == {(320, 240)}
+
+
+def test_unknown_parameter_names_in_params_files_are_not_silently_ignored(tmp_path):
+    known = {'safe_speed', 'cruise_speed', 'pipeline.outline.gate_d2'}
+    own = tmp_path / 'own.yaml'
+    own.write_text('advise:\n  ros__parameters:\n    safe_sped: 0.1\n')
+    with pytest.raises(ValueError, match="no parameter 'safe_sped' \\(did you mean 'safe_speed'"):
+        read_ros_params(own, 'advise', known)
+    shared = tmp_path / 'shared.yaml'
+    shared.write_text('/**:\n  ros__parameters:\n    use_sim_time: true\n    gain: 2.0\n'
+                      '    pipeline:\n      outline:\n        gate_d2: 20.0\n'
+                      'advise:\n  ros__parameters:\n    qos_overrides:\n      depth: 1\n'
+                      '    safe_speed: 0.2\n')
+    with pytest.warns(UserWarning, match="no parameter 'gain'") as caught:
+        values = read_ros_params(shared, 'advise', known)
+    assert len(caught) == 1            # use_sim_time and qos_overrides.* are ROS's own
+    assert values['safe_speed'] == 0.2 and values['pipeline.outline.gate_d2'] == 20.0
+
+
+def test_the_shipped_params_files_name_only_known_parameters(recwarn):
+    from bendpath_ros.bags.process import _advise_configs, _perceive_configs
+    root = Path(__file__).resolve().parent.parent / 'config'
+    options = ProcessOptions(perceive_params=root / 'perceive.yaml',
+                             advise_params=root / 'advise.yaml')
+    assert _perceive_configs(options)['session'].method == 'auto'
+    assert _advise_configs(options)['node'].mode == 'advisory'
+    assert not [w for w in recwarn if issubclass(w.category, UserWarning)]

@@ -60,7 +60,9 @@ class Rig:
         self.node = NodeProcess('perceive', [
             '-r', f'__node:={NODE}', '--params-file', str(REPO / 'config' / 'perceive.yaml'),
             '-p', 'subscribe_compressed:=true', '-p', 'diagnostics_period:=0.2',
-            '-p', 'warn_throttle:=0.0'], env, tmp / 'perceive.log')
+            '-p', 'warn_throttle:=0.0',
+            '-p', 'mask_smoothing_tauu:=0.1'],   # misspelt on purpose: warned, ignored
+            env, tmp / 'perceive.log')
         self.probe = Probe(DOMAIN)
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.pub = self.probe.node.create_publisher(Image, 'image', reliable)
@@ -313,3 +315,8 @@ def test_parameters_change_at_run_time_and_invalid_ones_are_refused(rig):
 
 def test_sigint_exits_zero(rig):
     assert rig.node.interrupt() == 0, rig.node.output()
+
+
+def test_a_misspelt_start_up_parameter_is_named_in_the_log(rig):
+    log = rig.node.output()
+    assert "ignored: 'mask_smoothing_tauu' (did you mean 'mask_smoothing_tau'?)" in log

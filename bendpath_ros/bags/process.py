@@ -116,16 +116,22 @@ class ProcessSummary:
 
 
 # -- parameters ----------------------------------------------------------------------------
-def read_ros_params(path: str | Path | None, node_name: str) -> dict:
+def read_ros_params(path: str | Path | None, node_name: str,
+                    known: set[str] | None = None) -> dict:
     """Return the parameters a ROS 2 params file gives node ``node_name``, dotted names.
 
     Sections apply in the order rcl applies them: ``/**`` (any node) first, then the
     node's own name (``perceive`` or ``/perceive``); nested maps become dotted names.
+    With ``known`` (the node's parameter names), a name in the node's own sections that
+    the node does not have is an error (a misspelt name would otherwise be ignored and the
+    bag processed with the default); in ``/**``, which may hold other nodes' parameters,
+    it is a warning (:class:`UserWarning`).  ROS's own (``use_sim_time``,
+    ``qos_overrides.*``) are always allowed.
 
     Raises
     ------
     ValueError
-        The file is not a ROS 2 parameter file.
+        The file is not a ROS 2 parameter file, or names a parameter not in ``known``.
     """
     if path is None:
         return {}
@@ -138,40 +144,73 @@ def read_ros_params(path: str | Path | None, node_name: str) -> dict:
     if not isinstance(data, dict):
         raise ValueError(f'{path}: not a ROS 2 parameter file (top level is not a map)')
     values: dict = {}
-
-    def walk(prefix: str, node: dict) -> None:
-        for key, value in node.items():
-            name = f'{prefix}.{key}' if prefix else str(key)
-            if isinstance(value, dict):
-                walk(name, value)
-            else:
-                values[name] = value
     for section in ('/**', node_name, '/' + node_name):
         params = (data.get(section) or {}).get('ros__parameters') if isinstance(
             data.get(section), dict) else None
         if params:
-            walk('', params)
+            flat = _dotted(params)
+            values.update(flat)
+            if known is not None:
+                _refuse_unknown(path, node_name, set(flat), known,
+                                warn_only=section == '/**')
     return values
+
+
+def _dotted(params: dict, prefix: str = '') -> dict:
+    """Flatten nested parameter maps to ``{dotted.name: value}``."""
+    out: dict = {}
+    for key, value in params.items():
+        name = f'{prefix}.{key}' if prefix else str(key)
+        if isinstance(value, dict):
+            out.update(_dotted(value, name))
+        else:
+            out[name] = value
+    return out
+
+
+def _refuse_unknown(path: Path, node_name: str, names: set[str], known: set[str],
+                    warn_only: bool = False) -> None:
+    import warnings
+
+    from bendpath_ros.nodes.parameters import unknown_parameters
+    unknown = unknown_parameters(names, known)
+    if not unknown:
+        return
+    message = (f'{path}: {node_name} has no parameter ' + ', '.join(unknown)
+               + ' (docs/parameters.md lists them)')
+    if warn_only:
+        warnings.warn(message + "; ignored (a /** section may hold other nodes' parameters)",
+                      UserWarning, stacklevel=4)
+        return
+    raise ValueError(message)
+
+
+def _known_names(groups: dict) -> set[str]:
+    from bendpath_ros.nodes.parameters import flatten
+    return {spec.name for prefix, config in groups.values()
+            for spec in flatten(config, prefix)}
 
 
 def _perceive_configs(options: ProcessOptions) -> dict:
     """Return the perceive node's config groups, from its defaults + file + overrides."""
     from bendpath_ros.nodes.parameters import rebuild
     from bendpath_ros.nodes.perceive import parameter_groups
-    values = read_ros_params(options.perceive_params, 'perceive')
+    groups = parameter_groups()
+    values = read_ros_params(options.perceive_params, 'perceive', _known_names(groups))
     values.update(options.perceive_overrides)
     return {group: rebuild(config, values, prefix)
-            for group, (prefix, config) in parameter_groups().items()}
+            for group, (prefix, config) in groups.items()}
 
 
 def _advise_configs(options: ProcessOptions) -> dict:
     """Return the advise node's config groups, from its defaults + file + overrides."""
     from bendpath_ros.nodes.advise import parameter_groups
     from bendpath_ros.nodes.parameters import rebuild
-    values = read_ros_params(options.advise_params, 'advise')
+    groups = parameter_groups()
+    values = read_ros_params(options.advise_params, 'advise', _known_names(groups))
     values.update(options.advise_overrides)
     return {group: rebuild(config, values, prefix)
-            for group, (prefix, config) in parameter_groups().items()}
+            for group, (prefix, config) in groups.items()}
 
 
 def start_advisor(advisor_config, tick_rate: float):

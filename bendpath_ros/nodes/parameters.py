@@ -111,6 +111,28 @@ def _like(current: tuple, new: Any) -> tuple:
                  else v for c, v in zip(current, new, strict=True))
 
 
+#: Parameters every rclpy node takes besides its own (never reported as unknown).
+ROS_OWN_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+
+
+def unknown_parameters(names: Iterable[str], known: Iterable[str]) -> list[str]:
+    """Describe the ``names`` a node does not have, each with the closest known name.
+
+    ROS's own parameters (:data:`ROS_OWN_PARAMETERS`, ``qos_overrides.*``) are not
+    reported.  Returns e.g. ``["'safe_sped' (did you mean 'safe_speed'?)"]``; empty when
+    every name is known.
+    """
+    import difflib
+    known = sorted(set(known))
+    out = []
+    for name in sorted(set(names) - set(known)):
+        if name in ROS_OWN_PARAMETERS or name.startswith('qos_overrides.'):
+            continue
+        close = difflib.get_close_matches(name, known, n=1)
+        out.append(f'{name!r}' + (f' (did you mean {close[0]!r}?)' if close else ''))
+    return out
+
+
 def rebuild(config: Any, values: Mapping[str, Any], prefix: str = '') -> Any:
     """Return a copy of ``config`` with the parameters in ``values`` replaced.
 
@@ -217,6 +239,13 @@ class ParameterBinding:
                 desc = descriptor(spec)
                 desc.read_only = spec.name in read_only
                 node.declare_parameter(spec.name, spec.default, desc)
+        # rclpy keeps start-up values for names nobody declares and says nothing: a
+        # misspelt name in a params file would leave the default in place unnoticed
+        unknown = unknown_parameters(getattr(node, '_parameter_overrides', None) or {}, names)
+        if unknown:
+            node.get_logger().warning(
+                'start-up parameters this node does not have, ignored: ' + ', '.join(unknown)
+                + ' (docs/parameters.md lists the parameters)')
         current = {n: node.get_parameter(n).value for n in names}
         for group in self.configs:
             try:
