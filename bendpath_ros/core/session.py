@@ -28,10 +28,9 @@ adds what needs time:
   mean / 10th percentile, the per-frame masks of the same run as baseline): ``auto``
   0.936 / 0.830 without, 0.953 / 0.920 with ``tau = 0.144`` s (weight 0.5 per frame),
   0.954 / 0.919 with 0.25 s; ``bending`` (drive 3) 0.825 / 0.792 without, 0.821 / 0.784
-  with 0.144 s.  It stays off by default:
-  the drives are generated and no real sequence with ground truth is at hand, and a
-  moving average lags behind a bend coming into view; 0.15 s is the value to try with
-  ``auto`` and ``forest``.
+  with 0.144 s.  It stays off by default: the drives are generated, no real sequence with
+  ground truth is at hand, and a moving average lags behind a bend coming into view (drive
+  4, frame 49: 0.959 -> 0.887); 0.15 s is the value to try with ``auto`` and ``forest``.
 
 Stamps go backwards when a bag loops: the state is then reset.
 """
@@ -156,8 +155,6 @@ class PerceptionSession:
         scene = self._understand(image, method=self.config.method,
                                  config=self.pipeline_config)
         processing_ms = (time.perf_counter() - start) * 1e3
-        if self._last_t is not None and stamp < self._last_t:
-            self.reset()
         if self.config.mask_smoothing_tau > 0:
             scene = replace(scene, mask=self.smooth_mask(stamp, scene.mask, scene.confidence))
         slope, confidence = self.update(stamp, scene.slope_rad, scene.confidence)
