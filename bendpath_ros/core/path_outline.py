@@ -230,7 +230,10 @@ families by a margin T, abs(theta) >= 4 deg): +11 sloped frames right for 14 fla
 lost (T = 600), +6 for 5 (T = 1000); requiring the weak profile's or the posts' sign as
 well: +2 for 3-4.  De-rolling the score by the best of three rolls (+-1.2 deg) and charging
 hidden samples the edge cost, tried on five frames, left the flat bends 9039 and 11198
-rising and 15088 falling.  About 1.7-2 s per frame in numpy.
+rising and 15088 falling.  Fitting the focal length as well (0.8-1.25 x the prior, on 98
+of the undecided frames: the 26 sloped misses with a profile and 72 flat frames): +9 for
+8 lost at T = 600 against +11 for 10 with the prior alone on the same frames; at T = 200
++19 for 18 either way.  About 1.7-2 s per frame in numpy (9 s with the focal search).
 
 The outline's far plane (the fitted rows above the break row of a deciding profile,
 :func:`far_section_polygon`) is reported by the pipeline as a bending surface with the
