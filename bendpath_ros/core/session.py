@@ -29,8 +29,10 @@ adds what needs time:
   0.936 / 0.830 without, 0.953 / 0.920 with ``tau = 0.144`` s (weight 0.5 per frame),
   0.954 / 0.919 with 0.25 s; ``bending`` (drive 3) 0.825 / 0.792 without, 0.821 / 0.784
   with 0.144 s.  It stays off by default: the drives are generated, no real sequence with
-  ground truth is at hand, and a moving average lags behind a bend coming into view (drive
-  4, frame 49: 0.959 -> 0.887); 0.15 s is the value to try with ``auto`` and ``forest``.
+  ground truth is at hand, and a moving average lags behind a scene that changes fast
+  (largest loss on drive 4: frame 43, where the generated drive jumps from its down-slope
+  to its bend phase, 0.959 -> 0.887); 0.15 s is the value to try with ``auto`` and
+  ``forest``.
 
 Stamps go backwards when a bag loops: the state is then reset.
 """
