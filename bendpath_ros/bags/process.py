@@ -180,37 +180,34 @@ def _refuse_unknown(path: Path, node_name: str, names: set[str], known: set[str]
                + ' (docs/parameters.md lists them)')
     if warn_only:
         warnings.warn(message + "; ignored (a /** section may hold other nodes' parameters)",
-                      UserWarning, stacklevel=4)
+                      UserWarning, stacklevel=5)
         return
     raise ValueError(message)
 
 
-def _known_names(groups: dict) -> set[str]:
-    from bendpath_ros.nodes.parameters import flatten
-    return {spec.name for prefix, config in groups.values()
-            for spec in flatten(config, prefix)}
+def _node_configs(groups: dict, path, node_name: str, overrides: dict) -> dict:
+    """Return a node's config groups from its defaults + params file + overrides."""
+    from bendpath_ros.nodes.parameters import flatten, rebuild
+    known = {spec.name for prefix, config in groups.values()
+             for spec in flatten(config, prefix)}
+    values = read_ros_params(path, node_name, known)
+    values.update(overrides)
+    return {group: rebuild(config, values, prefix)
+            for group, (prefix, config) in groups.items()}
 
 
 def _perceive_configs(options: ProcessOptions) -> dict:
     """Return the perceive node's config groups, from its defaults + file + overrides."""
-    from bendpath_ros.nodes.parameters import rebuild
     from bendpath_ros.nodes.perceive import parameter_groups
-    groups = parameter_groups()
-    values = read_ros_params(options.perceive_params, 'perceive', _known_names(groups))
-    values.update(options.perceive_overrides)
-    return {group: rebuild(config, values, prefix)
-            for group, (prefix, config) in groups.items()}
+    return _node_configs(parameter_groups(), options.perceive_params, 'perceive',
+                         options.perceive_overrides)
 
 
 def _advise_configs(options: ProcessOptions) -> dict:
     """Return the advise node's config groups, from its defaults + file + overrides."""
     from bendpath_ros.nodes.advise import parameter_groups
-    from bendpath_ros.nodes.parameters import rebuild
-    groups = parameter_groups()
-    values = read_ros_params(options.advise_params, 'advise', _known_names(groups))
-    values.update(options.advise_overrides)
-    return {group: rebuild(config, values, prefix)
-            for group, (prefix, config) in groups.items()}
+    return _node_configs(parameter_groups(), options.advise_params, 'advise',
+                         options.advise_overrides)
 
 
 def start_advisor(advisor_config, tick_rate: float):
