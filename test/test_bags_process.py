@@ -216,3 +216,19 @@ def test_the_shipped_params_files_name_only_known_parameters(recwarn):
     assert _perceive_configs(options)['session'].method == 'auto'
     assert _advise_configs(options)['node'].mode == 'advisory'
     assert not [w for w in recwarn if issubclass(w.category, UserWarning)]
+
+
+def test_bag_process_reports_unknown_params_file_names(tmp_path, drive, capsys):
+    shared = tmp_path / 'shared.yaml'
+    shared.write_text('/**:\n  ros__parameters:\n    smoothing_taw: 0.1\n')
+    assert cli_main(['bag', 'process', str(drive), '--out', str(tmp_path / 'a'),
+                     '--no-overlay', '--perceive-params', str(shared)]) == 0
+    err = capsys.readouterr().err
+    assert 'bendpath bag: warning:' in err
+    assert "'smoothing_taw' (did you mean 'smoothing_tau'?)" in err
+    own = tmp_path / 'own.yaml'
+    own.write_text('perceive:\n  ros__parameters:\n    smoothing_taw: 0.1\n')
+    assert cli_main(['bag', 'process', str(drive), '--out', str(tmp_path / 'b'),
+                     '--no-overlay', '--perceive-params', str(own)]) == 1
+    assert 'bendpath bag: error:' in capsys.readouterr().err
+    assert not (tmp_path / 'b').exists()

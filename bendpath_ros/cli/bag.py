@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 
 DESCRIPTION = """\
@@ -209,12 +210,17 @@ def _run_process(args) -> int:
                              advise_params=args.advise_params,
                              overlay=not args.no_overlay, overwrite=args.force,
                              csv_path=args.csv)
-    try:
-        summary = process_bag(args.bag, args.out, options)
-    except BagCorruptError as err:
-        print(f'kept {err.count} processed frame(s) in {args.out}', file=sys.stderr)
-        return _error(str(err))
-    except (BagError, ValueError) as err:
-        return _error(str(err))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always', UserWarning)
+        try:
+            summary = process_bag(args.bag, args.out, options)
+        except BagCorruptError as err:
+            print(f'kept {err.count} processed frame(s) in {args.out}', file=sys.stderr)
+            return _error(str(err))
+        except (BagError, ValueError) as err:
+            return _error(str(err))
+        finally:
+            for w in caught:      # e.g. a params-file name the node does not have
+                print(f'bendpath bag: warning: {w.message}', file=sys.stderr)
     print(summary.describe())
     return 0
