@@ -107,6 +107,11 @@ class FrameResult:
     processing_ms: float
 
 
+def _finite(confidence: float | None) -> float:
+    """Return a confidence as a float; None or NaN count as 0 (no evidence)."""
+    return float(confidence) if confidence is not None and math.isfinite(confidence) else 0.0
+
+
 def _default_understand() -> Callable:
     from bendpath_ros.core.pipeline import understand
     return understand
@@ -172,8 +177,7 @@ class PerceptionSession:
         road = np.isin(mask, PATH_LABELS)
         fresh = (self._road is None or self._road.shape != road.shape or self._road_t is None
                  or not 0.0 <= stamp - self._road_t <= cfg.hold_time)
-        conf = float(confidence) if confidence is not None and math.isfinite(confidence) \
-            else 0.0
+        conf = _finite(confidence)
         if fresh:
             self._road = road.astype(np.float32)
         else:
@@ -198,8 +202,7 @@ class PerceptionSession:
             self.reset()
         self._last_t = stamp
         value = math.nan if slope is None else float(slope)
-        conf = float(confidence) if confidence is not None and math.isfinite(confidence) \
-            else 0.0
+        conf = _finite(confidence)
         if math.isfinite(value) and conf >= cfg.min_confidence:
             fresh = self._last_valid_t is None or \
                 stamp - self._last_valid_t > cfg.hold_time or not math.isfinite(self._slope)

@@ -25,13 +25,13 @@ from bendpath_ros.core.pipeline import understand
 from bendpath_ros.core.session import PerceptionSession, SessionConfig
 from bendpath_ros.core.synthetic import generate_sequence
 from bendpath_ros.core.types import PATH_LABELS
+from bendpath_ros.evaluation.metrics import label_confusion
 
 
 def path_iou(pred: np.ndarray, truth: np.ndarray) -> float:
     """IoU of the path labels of two label masks (1.0 when neither has path)."""
-    a, b = np.isin(pred, PATH_LABELS), np.isin(truth, PATH_LABELS)
-    union = int((a | b).sum())
-    return float((a & b).sum()) / union if union else 1.0
+    c = label_confusion(pred, truth, PATH_LABELS)
+    return float(c.iou) if c.tp + c.fp + c.fn else 1.0
 
 
 def drive_ious(n_frames: int, seed: int, method: str, taus: list[float],
