@@ -116,7 +116,7 @@ class _Stats:
         self.received = self.processed = self.dropped = self.malformed = self.errors = 0
         self.last_receipt = None            # monotonic s
         self.processing_ms: list[float] = []  # pipeline only, since the last diagnostics
-        self.frame_ms: list[float] = []       # decode + pipeline + messages + publish
+        self.frame_ms: list[float] = []       # decode + pipeline + messages (before publish)
         self.window_start = time.monotonic()
         self.window_received = 0
         self.window_processed = 0
@@ -249,9 +249,10 @@ class PerceiveNode(Node):
         # (what image_transport does); the other outputs are always published.
         wanted = self._pubs[TOPIC_OVERLAY].get_subscription_count() > 0
         outputs = build_outputs(result, msg.header, cfg['output'], image if wanted else None)
-        for topic, out in outputs.items():
-            self._pubs[topic].publish(out)
         frame_ms = (time.perf_counter() - start) * 1e3
+        # Counted before its outputs go out: a /diagnostics status that arrives after a
+        # frame's outputs always includes that frame (the diagnostics timer runs on another
+        # thread and could fire between the two; the live replay saw 22 counted of 23).
         with self._lock:
             self.stats.processed += 1
             self.stats.window_processed += 1
@@ -260,6 +261,8 @@ class PerceiveNode(Node):
             self.stats.last_confidence = result.confidence
             self.stats.last_slope = result.slope_rad
             self.stats.last_slope_source = slope_source(result.scene)
+        for topic, out in outputs.items():
+            self._pubs[topic].publish(out)
 
     # -- diagnostics ------------------------------------------------------------------
     def _diagnose(self) -> None:
