@@ -38,6 +38,8 @@ OVERLAY_TOPIC = 'bendpath/overlay'
 DIAGNOSTICS_TOPIC = '/diagnostics'
 #: Small topics recorded by the player's own participant (the latency path).
 LIGHT_TOPICS = ('bendpath/slope', 'cmd_vel_advice', 'bendpath/motion', DIAGNOSTICS_TOPIC)
+#: perceive's outputs: one message per processed frame each.
+FRAME_TOPICS = ('bendpath/mask', 'bendpath/surfaces', 'bendpath/slope', OVERLAY_TOPIC)
 
 
 class LiveRunError(RuntimeError):
@@ -292,18 +294,18 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
             return time.time_ns() - last > settle_s * 1e9
         start_ns = time.time_ns()
         wait_for(quiet, timeout=30.0, period=0.05)
-        last_slope = max([m.recv_ns for m in recorder.snapshot() if m.topic == slope_topic],
-                         default=start_ns)
-        # counters as of after the last frame: perceive's next diagnostics (1 Hz default)
-        wait_for(lambda: _diagnostics_after(recorder.snapshot(), last_slope), timeout=5.0,
-                 period=0.1)
+        frame_topics = [node.resolve_topic_name(t) for t in topics if t in FRAME_TOPICS]
 
         def all_outputs_in() -> bool:
-            # a reliable sample held back by a retransmission can arrive late
+            # perceive's newest status has counted every frame whose outputs arrived
+            # (status and outputs travel on different topics, in no guaranteed order: the
+            # next status, 1 Hz by default, catches up), and every per-frame output of
+            # the counted frames has arrived (a reliable sample held back by a
+            # retransmission, e.g. a large mask, can arrive late)
             received = recorder.snapshot()
             done = perceive_counters(received).get('frames_processed')
-            return done is not None and \
-                sum(m.topic == slope_topic for m in received) >= done
+            return done is not None and all(
+                sum(m.topic == t for m in received) == done for t in frame_topics)
         wait_for(all_outputs_in, timeout=10.0, period=0.1)
         run.received = recorder.snapshot()
         run.types = dict(recorder.types)
@@ -380,10 +382,6 @@ def _advice_settled(received: list[Received], topic: str) -> bool:
             msg = deserialize_message(message.rawdata, message_class(message.msgtype))
             speeds.append((msg.twist if hasattr(msg, 'twist') else msg).linear.x)
     return len(speeds) >= 2 and speeds[-1] == speeds[-2]
-
-
-def _diagnostics_after(received: list[Received], t_ns: int) -> bool:
-    return any(m.topic == DIAGNOSTICS_TOPIC and m.recv_ns > t_ns for m in received)
 
 
 def perceive_counters(received: list[Received]) -> dict[str, int]:
