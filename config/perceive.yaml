@@ -370,6 +370,27 @@
     #     min_gain: 0.85
     #     # departure of the farthest post's ratio from the near ratio, as a fraction of it, a verdict needs [0.0, 100.0]
     #     min_deviation: 0.3
+    #   skyline:
+    #     # where every other stage left the frame level, read a crest or a rise from the terrain skyline against the near plane's horizon
+    #     enabled: true
+    #     # the outline's and the board plane's near horizon rows must agree within this fraction of the image height [0.0, 1.0]
+    #     horizon_agree_frac: 0.04
+    #     # vertical bands; each row of a band is its median lightness [4, 256]
+    #     bands: 32
+    #     # rows on each side of the line for the lightness step [1, 32]
+    #     step_rows: 4
+    #     # lightness step (Lab L, 0-255), darker above, that a band needs to support a skyline [0.1, 255.0]
+    #     min_step: 8.0
+    #     # lightness step of either polarity that a band needs to support a level skyline [0.1, 255.0]
+    #     min_level_step: 12.0
+    #     # fraction of the bands a line crosses that must support it [0.05, 1.0]
+    #     min_support: 0.6
+    #     # largest tilt of the skyline, rows per column (camera roll) [0.0, 0.5]
+    #     max_tilt: 0.04
+    #     # a skyline within this angle of the near horizon is level; lower is a crest, none up to it a rise, rad [0.001, 0.5]
+    #     level_rad: 0.05235987755982989
+    #     # deepest crest searched below the near horizon, rad [0.01, 1.0]
+    #     max_drop_rad: 0.17453292519943295
     #   bending:
     #     # bending surfaces reported (best supported first) [0, 1000]
     #     max_surfaces: 12

@@ -75,6 +75,7 @@ from bendpath_ros.core.reconstruction import (
     manhattan_quad,
     tilt_quad,
 )
+from bendpath_ros.core.skyline import SkylineConfig, SkylineSlope, skyline_slope
 from bendpath_ros.core.slope import (
     DominantSlope,
     EdgePlane,
@@ -165,6 +166,9 @@ class PipelineConfig:
         'description': 'slope from the path outline (width profile; beyond the paper)'})
     posts: PostConfig = field(default_factory=PostConfig, metadata={
         'description': 'slope from the heights of fence posts (beyond the paper)'})
+    skyline: SkylineConfig = field(default_factory=SkylineConfig, metadata={
+        'description': 'slope from the terrain skyline against the near horizon (beyond the '
+                       'paper)'})
     bending: BendingConfig = field(default_factory=BendingConfig, metadata={
         'description': 'bending method choices'})
     forest: ForestConfig = field(default_factory=ForestConfig, metadata={
@@ -437,10 +441,12 @@ def _empty_result(method: str, shape: tuple[int, int], timer: _Timer, reason: st
 def slope_source(result: SceneUnderstanding) -> str:
     """Name the stage that decided a frame's dominant slope (for diagnostics and reports).
 
-    ``'outline profile'`` / ``'outline crest'`` (core.path_outline decided), ``'board
-    width far'`` / ``'board width crest'`` (core.slope's texture gradient), ``'fence
-    posts'`` (core.fence_posts) or ``'fence posts level'`` (the posts overruled a
-    board-width slope: level ahead), ``'vanishing points'`` (the Eq. 32 candidates),
+    ``'skyline crest'`` / ``'skyline rise'`` (core.skyline gave a slope to a frame the
+    other stages, the outline too, left level), ``'outline profile'`` / ``'outline
+    crest'`` (core.path_outline decided), ``'board width far'`` / ``'board width crest'``
+    (core.slope's texture gradient), ``'fence posts'`` (core.fence_posts) or ``'fence
+    posts level'`` (the posts overruled a board-width slope: level ahead), ``'vanishing
+    points'`` (the Eq. 32 candidates),
     ``'horizontal (weak outline)'`` (an outline too weak to decide and no board-width or
     post verdict) or ``'none'`` (no slope).  For ``auto`` the bending method's details are
     read.
@@ -450,6 +456,9 @@ def slope_source(result: SceneUnderstanding) -> str:
         details = details.get('bending') or {}
     if result.slope_rad is None:
         return 'none'
+    sky = details.get('skyline_slope')
+    if sky is not None and sky.decides:  # asked last, where the rest (outline too) left it level
+        return f'skyline {sky.kind}'
     outline = details.get('outline_slope')
     if outline_decides(outline):
         return f'outline {outline.kind}'
@@ -515,6 +524,44 @@ def _with_posts(dom: DominantSlope, posts: PostSlope | None, undecided: bool,
     return DominantSlope(g, motion_for_slope(g, cfg.slope.dead_band_rad),
                          0.5 * float(np.clip(vp_confidence, 0.0, 1.0)),
                          float(posts.n_far + posts.n_near), dom.candidates), level
+
+
+def _skyline(image: np.ndarray, near: EdgePlane, outline: OutlineSlope | None,
+             cfg: PipelineConfig) -> SkylineSlope | None:
+    """Run the skyline stage (core.skyline) against the near plane's horizon row.
+
+    The horizon is the vanishing row of the outline's near width line at the board plane's
+    vanishing column; the board plane's vanishing point row must agree with it within
+    ``SkylineConfig.horizon_agree_frac`` of the image height (as for the posts; a wrong
+    horizon moves a level skyline into a crest or a rise).  The focal length is the
+    outline's prior.  None when there is no such horizon.
+    """
+    if outline is None or outline.profile is None or abs(near.vp[2]) < 1e-12:
+        return None
+    h, w = image.shape[:2]
+    near_row = float(outline.profile.near_row) / outline.scale
+    vp_col, vp_row = float(near.vp[0] / near.vp[2]), float(near.vp[1] / near.vp[2])
+    if not abs(near_row - vp_row) <= cfg.skyline.horizon_agree_frac * h:
+        return None
+    return skyline_slope(image, near_row, vp_col, cfg.slope.focal_frac * max(h, w),
+                         cfg.skyline, cfg.slope.dead_band_rad)
+
+
+def _with_skyline(dom: DominantSlope, sky: SkylineSlope | None, vp_confidence: float,
+                  cfg: PipelineConfig) -> DominantSlope:
+    """Give a level frame the skyline's crest or rise (core.skyline); else keep ``dom``.
+
+    The confidence is half the layout confidence times the line's support (a rise has no
+    line: half of it), like the crest's and the posts' halves: the stage speaks on frames
+    the path itself left undecided.
+    """
+    if sky is None or not sky.decides:
+        return dom
+    g = float(sky.slope_rad)
+    support = sky.line.support if sky.line is not None else 0.5
+    return DominantSlope(g, motion_for_slope(g, cfg.slope.dead_band_rad),
+                         0.5 * float(np.clip(vp_confidence, 0.0, 1.0)) * support,
+                         support * cfg.skyline.bands, dom.candidates)
 
 
 def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnderstanding:
@@ -680,9 +727,16 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
             undecided or board_far):
         posts = _post_slope(image, planes[0], outline, cfg)
         dom, level = _with_posts(dom, posts, undecided, van.confidence, cfg)
+    sky = None
+    if planes and cfg.skyline.enabled and (
+            dom.slope_rad is None or abs(dom.slope_rad) <= cfg.slope.dead_band_rad):
+        sky = _skyline(image, planes[0], outline, cfg)
+        dom = _with_skyline(dom, sky, van.confidence, cfg)
     timer.lap('slope')
 
-    far = _outline_surface(outline, dom, van.mvp, shape, depth_d, cfg.outline)
+    # a skyline verdict overrules a level outline: its far plane's G is not the frame's
+    far = [] if sky is not None and sky.decides else _outline_surface(
+        outline, dom, van.mvp, shape, depth_d, cfg.outline)
     surfaces = tuple(sorted(manh, key=lambda s: s.kind != 'overhead') + bending + far)
     mask = paint(surfaces, shape)
     timer.lap('mask')
@@ -705,6 +759,7 @@ def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnders
         'outline_surface': far[0] if far else None,
         'post_slope': posts,
         'posts_level': level,
+        'skyline_slope': sky,
         'mvp_refined': mvp_ref,
         'mvp_refined_support': mvp_support,
         'board_planes': planes,

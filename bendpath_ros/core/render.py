@@ -52,8 +52,9 @@ def overlay(image: np.ndarray, result: SceneUnderstanding, alpha: float = 0.45
     """Overlay ``(H, W, 3)`` BGR of the surfaces, lines, vanishing points, slope, motion.
 
     With a path-outline verdict in ``result.details['outline_slope']`` its tracked edges
-    are drawn too (:func:`_draw_outline`), and the fence posts of
-    ``result.details['post_slope']`` when that stage ran (:func:`_draw_posts`).
+    are drawn too (:func:`_draw_outline`), the fence posts of
+    ``result.details['post_slope']`` when that stage ran (:func:`_draw_posts`), and the
+    skyline of ``result.details['skyline_slope']`` (:func:`_draw_skyline`).
     """
     img = _bgr(image)
     h, w = img.shape[:2]
@@ -92,6 +93,7 @@ def overlay(image: np.ndarray, result: SceneUnderstanding, alpha: float = 0.45
                                cv2.MARKER_DIAMOND, 10, 1)
     _draw_outline(out, result.details.get('outline_slope') if result.details else None, lim)
     _draw_posts(out, result.details.get('post_slope') if result.details else None, lim)
+    _draw_skyline(out, result.details.get('skyline_slope') if result.details else None)
     scale = max(0.4, min(w, h) / 700.0)
     g_txt = 'n/a' if result.slope_rad is None else f'{np.rad2deg(result.slope_rad):+.1f} deg'
     _text(out, f'{result.method}: slope {g_txt}  motion {result.motion}  '
@@ -139,6 +141,30 @@ def _draw_posts(out: np.ndarray, post_slope, lim: int) -> None:
     for x, foot, top, r in zip(posts.x, posts.foot, posts.top, role, strict=True):
         cv2.line(out, _pt((x, foot), lim), _pt((x, top), lim), colours[int(r)],
                  1 if r == 0 else pen, cv2.LINE_AA)
+
+
+def _draw_skyline(out: np.ndarray, sky) -> None:
+    """Draw the skyline of ``core.skyline`` across the image and the near horizon it met.
+
+    The near horizon is a dashed white line; the skyline cyan when level, red for a crest;
+    a rise (no skyline) draws the horizon alone, yellow.  Thicker when the stage decided.
+    """
+    if sky is None or not np.isfinite(sky.horizon_row) or not np.isfinite(sky.vp_col):
+        return
+    h, w = out.shape[:2]
+    pen = 2 if sky.decides else 1
+    hor = (0, 230, 255) if sky.kind == 'rise' else (255, 255, 255)
+    y = int(round(sky.horizon_row))
+    if 0 <= y < h:
+        for x0 in range(0, w, 16):
+            cv2.line(out, (x0, y), (min(x0 + 8, w - 1), y), hor, pen)
+    line = sky.line
+    if line is None or not np.isfinite(line.row):
+        return
+    col = (0, 0, 255) if sky.kind == 'crest' else (255, 255, 0)
+    ends = [(x, line.row + line.tilt * (x - sky.vp_col)) for x in (0.0, w - 1.0)]
+    lim = 8 * max(h, w)
+    cv2.line(out, _pt(ends[0], lim), _pt(ends[1], lim), col, pen, cv2.LINE_AA)
 
 
 def _look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:

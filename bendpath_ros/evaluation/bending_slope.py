@@ -15,7 +15,9 @@ board-width stage, no outline) with the flat frames kept flat, a fourth by the s
 decided the slope (``slope_source``: outline, board width, fence posts, ...).
 ``--misses`` lists every sloped frame whose sign is wrong and every flat frame not kept
 flat (seed, truth, estimate, verdict, scene), the list to start from when working on the
-estimator; ``--jobs N`` runs the frames in N processes (same numbers, each process
+estimator.  A fourth estimator, ``'rays'`` without the skyline stage
+(``SkylineConfig.enabled = False``), is the same run's baseline of ``core.skyline``.
+``--jobs N`` runs the frames in N processes (same numbers, each process
 single-threaded).
 """
 
@@ -34,6 +36,7 @@ def _configs():
     base = PipelineConfig()
     configs = {m: replace(base, slope=replace(base.slope, method=m)) for m in ('rays', 'eq33')}
     configs['rays, no outline'] = replace(base, outline=replace(base.outline, enabled=False))
+    configs['rays, no skyline'] = replace(base, skyline=replace(base.skyline, enabled=False))
     return configs
 
 

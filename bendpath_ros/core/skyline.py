@@ -1,0 +1,310 @@
+"""Sloping gradient from the terrain skyline against the near plane's horizon (beyond the paper).
+
+The paper reads ``G`` from the vanishing point of a bending surface (000, Eq. 32-33);
+:mod:`~bendpath_ros.core.path_outline` from the path's width per row and
+:mod:`~bendpath_ros.core.fence_posts` from the heights of posts.  All three measure the
+path (or its fences) itself and lose it where a far bend turns it sideways.  The ground
+around the path carries the same slope and ends in a line across the whole image.
+
+Geometry (the reading used here)
+--------------------------------
+Let ``y_1`` be the near plane's horizon row at its vanishing column (the row where the
+near path's width vanishes) and ``f`` the focal length.  Where the ground ahead is the
+near plane, its far edge -- the line where it meets what lies beyond it, a treeline, a
+forest edge, the sky -- is that horizon: whatever stands far away stands on it.
+
+- A plane of gradient ``theta > 0`` ahead lifts the ground up to its own vanishing line,
+  ``f tan(theta)`` above ``y_1``, and hides what stood on the near plane's horizon.
+- A plane of gradient ``theta < 0`` starting at depth ``Z_0`` ends the ground at its crest,
+  ``f H / Z_0`` below ``y_1`` (camera height ``H``) when it falls faster than the sight line
+  to the crest, else at its own vanishing line ``f tan(theta)`` below: the skyline's
+  elevation is ``-min(|theta|, atan(H / Z_0))``, and what lies beyond shows down to it.
+
+The skyline's elevation against the near horizon thus tells the sign of the slope ahead
+without the path: level within a tolerance, a crest below it, none near it for a rise.
+Its size is a bound: a crest's slope is at least as steep as its depression, a rise at
+least the tolerance.
+
+The line (:func:`find_skyline`)
+-------------------------------
+The image is cut into :attr:`SkylineConfig.bands` vertical bands; each row of a band is
+its median Lab lightness (posts and ropes, a few pixels wide, drop out).  A line is
+straight and nearly horizontal (camera roll: at most :attr:`SkylineConfig.max_tilt` rows
+per column); its score is the sum over the bands of the lightness step across it, the mean
+of :attr:`SkylineConfig.step_rows` rows below minus as many above.  A line counts when the
+step reaches :attr:`SkylineConfig.min_step` in :attr:`SkylineConfig.min_support` of the
+bands it crosses; the best of all rows and tilts (a vectorised Hough search, at most
+``2 f tan(...)`` rows by 17 tilts by the bands) wins.  The step is signed, darker above:
+the far edge of a hazy or sunlit ground against a treeline or a forest, and the crest of
+a down-slope against what lies beyond.  Either polarity counts for the level test
+(:attr:`SkylineConfig.min_level_step`): a bright sky directly on the ground, with no dark
+band, is a level skyline too.
+
+Verdict (:func:`skyline_slope`)
+-------------------------------
+- ``'crest'``: the darker-above line lies more than :attr:`SkylineConfig.level_rad`
+  below the near horizon (searched down to :attr:`SkylineConfig.max_drop_rad`);
+  ``G = -depression``, at least 1.5 dead bands steep (the advice is to brake), like
+  :func:`~bendpath_ros.core.path_outline.crest_end`.
+- ``'level'``: a line of either polarity within ``level_rad`` of the near horizon.
+- ``'rise'``: no line within ``level_rad`` of the horizon nor below it, while that whole
+  window lies in the image: the terrain ahead hides the horizon.  ``G = level_rad``, at
+  least 1.5 dead bands (the true slope is steeper).
+- ``'none'``: no usable horizon (outside the image, not finite) or an image too small.
+
+How the pipeline uses it (``pipeline.understand_bending``): only on frames that every other
+stage left level (or without a slope), only where the path outline's near width line and
+the board plane's vanishing point agree on the horizon row
+(:attr:`SkylineConfig.horizon_agree_frac`); a crest or a rise then gives the slope.
+Neither publishes a surface (the skyline is no part of the path).
+
+Measured (``python -m bendpath_ros.evaluation.bending_slope --frames 200 --seed S``, sign
+right on frames with abs. slope > 3 deg / flat frames kept flat; the same command's
+``'rays, no skyline'`` estimator is the baseline): on the six banks S = 7000 ... 17000,
+644 instead of 622 of the 671 sloped frames right (0.960 instead of 0.927; 0 made wrong),
+331 of the 370 flat frames kept flat either way; on the two banks not used for choosing
+the rule (S = 19000, 21000) 223 instead of 219 of 235 (0 made wrong), 98 of 122 flat frames
+either way.  The stage fixed 13 crests (far ones, 4-7 deg below the horizon, that the
+outline's crest test leaves for being too shallow) and 9 rises (mostly bends whose track
+stops at the apex).  Median abs. error on the sloped frames 1.2-1.5 deg per bank (the
+bounds of a crest or a rise are not the slope; 1.1-1.6 without the stage).  Cost: 9.3 ms
+median, 11 ms p95 per 640x480 frame it runs on (about a quarter of the plank frames); on
+the ycor-dev forest trails it never runs (no frame has an agreeing near horizon).
+
+Prototyped on dumps of the six banks, then chosen (each figure: sloped right / flat kept
+of 671 / 370, from 622 / 331):
+
+- The line searched anywhere from 15 deg above to 10 deg below the horizon, a rise for
+  lines above ``level_rad``: 638 / 330 and 8 of 16 false rises on flat frames under a
+  canopy (the lower edge of an overhead canopy is a darker-above line too).  Searched only
+  up to ``level_rad`` above: 646 / 330.  The level test of either polarity then costs two
+  up-slopes for the one flat frame it keeps flat (644 / 331 at ``min_level_step`` 12; 640 /
+  331 at 8, where rails and far paths make level lines).  It was kept for the real-world
+  case of a bright sky directly on the ground.
+- ``level_rad`` 2.5 / 3 / 3.5 deg: 646 / 646 / 646 sloped (held-out banks 223 / 223 / 222);
+  4.5 deg loses 8.  ``min_support`` 0.5 / 0.6 / 0.7: 636 / 638 / 640 (in the 15-deg
+  search).  ``step_rows`` 3 / 4 / 6: 639 / 638 / 637.
+- ``horizon_agree_frac`` 0.025 / 0.04 / 0.06 / 0.08: 641 / 644 / 645 / 645 (held-out 222 /
+  223 / 224 / 225, flat kept flat 331 / 331 / 331 / 330).  0.04 is kept because its largest
+  allowed horizon error (19 px at 480 rows, 2 deg at the focal prior) stays below the
+  level tolerance: a wrong horizon moves a level skyline into a crest or a rise.  Without
+  the agreement test, three flat frames with a wrong board plane (errors of 46-243 px)
+  turned into crests or rises.
+- A ground-likeness test above the horizon (the colour 1.2-3 deg above against the ground
+  0.2-0.35 image heights below; up-slopes show ground there, flat frames trees or sky):
+  +7 up-slopes for 6 flat frames lost at the best threshold -- weaker than the line test.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from bendpath_ros.core._config import param
+from bendpath_ros.core.lines import prepare_bgr
+
+__all__ = ['SkylineConfig', 'SkylineLine', 'SkylineSlope', 'SKYLINE_KINDS', 'band_lightness',
+           'lightness_steps', 'find_skyline', 'skyline_slope']
+
+#: Verdicts of :func:`skyline_slope`; the first two give the frame a slope.
+SKYLINE_KINDS = ('crest', 'rise', 'level', 'none')
+_TILTS = 17          # tilts tried between -max_tilt and +max_tilt
+_STEP_CAP = 40.0     # a band's step counts at most this much towards a line's score
+
+
+@dataclass(frozen=True)
+class SkylineConfig:
+    """Parameters of the terrain-skyline slope stage (module docstring)."""
+
+    enabled: bool = param(True, 'where every other stage left the frame level, read a crest '
+                          "or a rise from the terrain skyline against the near plane's "
+                          'horizon')
+    horizon_agree_frac: float = param(0.04, "the outline's and the board plane's near "
+                                      'horizon rows must agree within this fraction of the '
+                                      'image height', 0.0, 1.0)
+    bands: int = param(32, 'vertical bands; each row of a band is its median lightness',
+                       4, 256)
+    step_rows: int = param(4, 'rows on each side of the line for the lightness step', 1, 32)
+    min_step: float = param(8.0, 'lightness step (Lab L, 0-255), darker above, that a band '
+                            'needs to support a skyline', 0.1, 255.0)
+    min_level_step: float = param(12.0, 'lightness step of either polarity that a band needs '
+                                  'to support a level skyline', 0.1, 255.0)
+    min_support: float = param(0.6, 'fraction of the bands a line crosses that must support '
+                               'it', 0.05, 1.0)
+    max_tilt: float = param(0.04, 'largest tilt of the skyline, rows per column (camera '
+                            'roll)', 0.0, 0.5)
+    level_rad: float = param(float(np.deg2rad(3.0)), 'a skyline within this angle of the near '
+                             'horizon is level; lower is a crest, none up to it a rise, rad',
+                             0.001, 0.5)
+    max_drop_rad: float = param(float(np.deg2rad(10.0)), 'deepest crest searched below the '
+                                'near horizon, rad', 0.01, 1.0)
+
+
+@dataclass(frozen=True)
+class SkylineLine:
+    """A straight line found by :func:`find_skyline`.
+
+    ``row`` is its row at the vanishing column, ``tilt`` its rows per column, ``support``
+    the fraction of the crossed bands whose step reaches the threshold, ``score`` the sum
+    of the (capped) steps.
+    """
+
+    row: float
+    tilt: float
+    support: float
+    score: float
+
+
+@dataclass(frozen=True)
+class SkylineSlope:
+    """Verdict of :func:`skyline_slope` (module docstring).
+
+    ``kind`` is one of :data:`SKYLINE_KINDS`; ``slope_rad`` is ``G`` for a crest or a
+    rise, 0 for level, None otherwise; ``elevation_rad`` is the skyline's angle above (+)
+    or below (-) the near horizon (None without a line); ``line`` the darker-above line
+    (or, for a level verdict without one, the line of either polarity); ``horizon_row``
+    and ``vp_col`` the near horizon it was measured against.
+    """
+
+    kind: str
+    slope_rad: float | None
+    elevation_rad: float | None = None
+    line: SkylineLine | None = None
+    horizon_row: float = float('nan')
+    vp_col: float = float('nan')
+    reason: str = ''
+
+    @property
+    def decides(self) -> bool:
+        """Tell whether the verdict gives the frame a slope (a crest or a rise)."""
+        return self.kind in ('crest', 'rise') and self.slope_rad is not None
+
+
+def band_lightness(image: np.ndarray, rows: tuple[int, int], bands: int) -> np.ndarray:
+    """Return the median Lab lightness of each row of each vertical band, ``(R, bands)``.
+
+    ``rows = (top, bottom)`` (bottom exclusive, clipped to the image); the image's columns
+    are cut into ``bands`` equal bands, a remainder of fewer than ``bands`` columns on the
+    right is left out.  A column median drops thin posts and ropes.
+    """
+    img, _ = prepare_bgr(image)
+    h, w = img.shape[:2]
+    top, bottom = max(0, int(rows[0])), min(h, int(rows[1]))
+    bw = w // bands
+    if bottom <= top or bw < 1:
+        return np.zeros((0, bands), np.float32)
+    light = cv2.cvtColor(np.ascontiguousarray(img[top:bottom, :bw * bands]),
+                         cv2.COLOR_BGR2LAB)[..., 0]
+    strips = light.reshape(bottom - top, bands, bw)
+    return np.partition(strips, bw // 2, axis=2)[:, :, bw // 2].astype(np.float32)
+
+
+def lightness_steps(profile: np.ndarray, step_rows: int) -> np.ndarray:
+    """Return, per row and band, the mean lightness of ``step_rows`` rows below minus above.
+
+    Row ``r`` of the result is the step across the boundary between rows ``r - 1`` and
+    ``r`` (positive: darker above).  The profile is smoothed over three rows first; rows
+    without ``step_rows`` rows on both sides get 0.
+    """
+    p = cv2.blur(np.ascontiguousarray(profile, np.float32), (1, 3))
+    n, k = p.shape[0], int(step_rows)
+    steps = np.zeros_like(p)
+    if n < 2 * k + 1:
+        return steps
+    c = np.vstack([np.zeros((1, p.shape[1]), np.float32), np.cumsum(p, axis=0)])
+    r = np.arange(k, n - k + 1)      # c[r] sums the rows above r, c[r + k] - c[r] k below
+    steps[r] = ((c[r + k] - c[r]) - (c[r] - c[r - k])) / k
+    return steps
+
+
+def find_skyline(steps: np.ndarray, rows: np.ndarray, band_x: np.ndarray, vp_col: float,
+                 max_tilt: float, min_step: float, min_support: float) -> SkylineLine | None:
+    """Find the best straight line through the step map (module docstring, "The line").
+
+    ``steps`` ``(R, B)`` from :func:`lightness_steps`; ``rows`` the candidate rows of the
+    line at ``vp_col``, counted in rows of ``steps``; ``band_x`` ``(B,)`` the bands'
+    centre columns.  Every row of ``rows`` and each of 17
+    tilts in ``[-max_tilt, max_tilt]`` is a candidate; a candidate needs ``min_support`` of
+    the bands it crosses inside the map with a step of at least ``min_step``; the largest
+    sum of capped steps wins.  Returns None when no candidate qualifies.
+    """
+    n, nb = steps.shape
+    if rows.size == 0 or n == 0:
+        return None
+    tilts = np.linspace(-max_tilt, max_tilt, _TILTS) if max_tilt > 0 else np.zeros(1)
+    idx = np.rint(rows[:, None, None] + tilts[None, :, None]
+                  * (band_x - vp_col)[None, None, :]).astype(np.int64)
+    inside = (idx >= 0) & (idx < n)
+    vals = np.where(inside, steps[np.clip(idx, 0, n - 1), np.arange(nb)], 0.0)
+    crossed = inside.sum(axis=2)
+    support = ((vals >= min_step) & inside).sum(axis=2) / np.maximum(crossed, 1)
+    # capped (no band dominates); ties of saturated bands go to the largest raw step
+    score = np.clip(vals, -_STEP_CAP, _STEP_CAP).sum(axis=2) + 1e-3 * vals.sum(axis=2)
+    ok = (support >= min_support) & (crossed >= max(2, nb // 2))
+    if not ok.any():
+        return None
+    score = np.where(ok, score, -np.inf)
+    i, j = np.unravel_index(int(np.argmax(score)), score.shape)
+    return SkylineLine(row=float(rows[i]), tilt=float(tilts[j]), support=float(support[i, j]),
+                       score=float(score[i, j]))
+
+
+def _none(reason: str, horizon_row: float = float('nan'), vp_col: float = float('nan')
+          ) -> SkylineSlope:
+    return SkylineSlope('none', None, horizon_row=horizon_row, vp_col=vp_col, reason=reason)
+
+
+def skyline_slope(image: np.ndarray, horizon_row: float, vp_col: float, focal_px: float,
+                  config: SkylineConfig | None = None,
+                  dead_band_rad: float = float(np.deg2rad(2.0))) -> SkylineSlope:
+    """Read a crest, a rise or a level skyline against the near horizon (module docstring).
+
+    ``horizon_row`` / ``vp_col``: the near plane's horizon row at its vanishing column;
+    ``focal_px`` the focal length.  Never raises on a finite or non-finite horizon; an
+    unsupported image raises ``ValueError`` (from ``prepare_bgr``).
+    """
+    cfg = config or SkylineConfig()
+    img, _ = prepare_bgr(image)
+    h, w = img.shape[:2]
+    y1, xv, f = float(horizon_row), float(vp_col), float(focal_px)
+    if not (math.isfinite(y1) and math.isfinite(xv) and math.isfinite(f) and f > 0):
+        return _none('horizon or focal length not finite')
+    k = int(cfg.step_rows)
+    if w < cfg.bands or h < 4 * k + 4:
+        return _none('image too small', y1, xv)
+    level_px = f * math.tan(cfg.level_rad)
+    drop_px = f * math.tan(max(cfg.max_drop_rad, cfg.level_rad))
+    slack = cfg.max_tilt * w + k + 2
+    top, bottom = int(math.floor(y1 - level_px - slack)), int(math.ceil(y1 + drop_px + slack))
+    top, bottom = max(0, top), min(h, bottom)
+    if not (k < y1 - top and bottom - y1 > k) or bottom - top < 2 * k + 3:
+        return _none('near horizon outside the image', y1, xv)
+    steps = lightness_steps(band_lightness(img, (top, bottom), cfg.bands), k)
+    band_x = (np.arange(cfg.bands) + 0.5) * (w // cfg.bands)
+    lo = max(float(k), y1 - level_px - top)
+    hi = min(float(bottom - top - k), y1 + drop_px - top)
+    rows = np.arange(math.ceil(lo), math.floor(hi) + 1, dtype=np.float64)
+    line = find_skyline(steps, rows, band_x, xv, cfg.max_tilt, cfg.min_step, cfg.min_support)
+    floor = 1.5 * dead_band_rad
+    if line is not None:
+        line = SkylineLine(line.row + top, line.tilt, line.support, line.score)
+        elev = math.atan2(y1 - line.row, f)
+        if elev < -cfg.level_rad:
+            return SkylineSlope('crest', min(elev, -floor), elev, line, y1, xv,
+                                'skyline below the near horizon')
+        return SkylineSlope('level', 0.0, elev, line, y1, xv, 'skyline at the near horizon')
+    whole = y1 - level_px - k >= 0 and y1 + level_px + k <= h
+    if not whole:
+        return _none('level window not inside the image', y1, xv)
+    near = rows[np.abs(rows + top - y1) <= level_px]
+    either = find_skyline(np.abs(steps), near, band_x, xv, cfg.max_tilt, cfg.min_level_step,
+                          cfg.min_support)
+    if either is not None:
+        either = SkylineLine(either.row + top, either.tilt, either.support, either.score)
+        return SkylineSlope('level', 0.0, math.atan2(y1 - either.row, f), either, y1, xv,
+                            'skyline at the near horizon (lighter above)')
+    return SkylineSlope('rise', max(cfg.level_rad, floor), None, None, y1, xv,
+                        'no skyline at or below the near horizon')
