@@ -53,23 +53,27 @@ Verdict (:func:`skyline_slope`)
 - ``'none'``: no usable horizon (outside the image, not finite) or an image too small.
 
 How the pipeline uses it (``pipeline.understand_bending``): only on frames that every other
-stage left level (or without a slope), only where the path outline's near width line and
-the board plane's vanishing point agree on the horizon row
-(:attr:`SkylineConfig.horizon_agree_frac`); a crest or a rise then gives the slope.
-Neither publishes a surface (the skyline is no part of the path).
+stage left level or without a slope -- also where the outline's profile decided "level" --
+and only where the path outline's near width line and the board plane's vanishing point
+agree on the horizon row (:attr:`SkylineConfig.horizon_agree_frac`); a crest or a rise
+then gives the slope.  Neither publishes a surface (the skyline is no part of the path),
+and the outline's far plane, whose G the skyline overruled, is not published either.
 
 Measured (``python -m bendpath_ros.evaluation.bending_slope --frames 200 --seed S``, sign
 right on frames with abs. slope > 3 deg / flat frames kept flat; the same command's
 ``'rays, no skyline'`` estimator is the baseline): on the six banks S = 7000 ... 17000,
-644 instead of 622 of the 671 sloped frames right (0.960 instead of 0.927; 0 made wrong),
+644 instead of 622 of the 671 sloped frames right (0.960 instead of 0.927),
 331 of the 370 flat frames kept flat either way; on the two banks not used for choosing
-the rule (S = 19000, 21000) 223 instead of 219 of 235 (0 made wrong), 98 of 122 flat frames
-either way.  The stage fixed 13 crests (far ones, 4-7 deg below the horizon, that the
-outline's crest test leaves for being too shallow) and 9 rises (mostly bends whose track
-stops at the apex).  Median abs. error on the sloped frames 1.2-1.5 deg per bank (the
-bounds of a crest or a rise are not the slope; 1.1-1.6 without the stage).  Cost: 9.3 ms
-median, 11 ms p95 per 640x480 frame it runs on (about a quarter of the plank frames); on
-the ycor-dev forest trails it never runs (no frame has an agreeing near horizon).
+the rule (S = 19000, 21000) 223 instead of 219 of 235 (0.949 instead of 0.932), 98 of 122
+flat frames either way.  On the six banks it gave 12 right crests (far ones, 4-7 deg below the
+horizon, that the outline's crest test leaves for being too shallow) and 10 right rises
+(mostly bends whose track stops at the apex); one crest was a 3.1 deg up-slope (11049,
+under a canopy, level and so wrong before too).  It only speaks on frames left level, so it
+cannot turn a right sign wrong; what it can cost is flat frames, and it cost none.  Median
+abs. error on the sloped frames 1.1-1.5 deg per bank (1.1-1.6 without the stage; the bounds
+of a crest or a rise are not the slope).  Cost: 9.3 ms median, 11 ms p95 per 640x480 frame
+it runs on (about a quarter of the plank frames); on the ycor-dev forest trails it never
+runs (no frame has an agreeing near horizon).
 
 Prototyped on dumps of the six banks, then chosen (each figure: sloped right / flat kept
 of 671 / 370, from 622 / 331):
