@@ -475,6 +475,22 @@ def slope_source(result: SceneUnderstanding) -> str:
     return 'vanishing points'
 
 
+def _agreed_horizon_row(near: EdgePlane, outline: OutlineSlope | None, tol_px: float
+                        ) -> float | None:
+    """Return the near horizon row where the outline and the board plane agree on it.
+
+    The row is the vanishing row of the outline's near width line (image rows); the board
+    plane's vanishing point row must lie within ``tol_px`` of it.  None without an outline
+    profile, a finite board vanishing point, or agreement.
+    """
+    if outline is None or outline.profile is None or abs(near.vp[2]) < 1e-12:
+        return None
+    near_row = float(outline.profile.near_row) / outline.scale
+    if not abs(near_row - float(near.vp[1] / near.vp[2])) <= tol_px:
+        return None
+    return near_row
+
+
 def _post_slope(image: np.ndarray, near: EdgePlane, outline: OutlineSlope | None,
                 cfg: PipelineConfig) -> PostSlope | None:
     """Run the fence-post stage (core.fence_posts) against the near plane's horizon row.
@@ -489,11 +505,9 @@ def _post_slope(image: np.ndarray, near: EdgePlane, outline: OutlineSlope | None
     two flat frames the stage then broke had the two rows 18 and 148 px apart, the seven
     sloped frames it fixed 0.3-16.7 px.  The focal length is the outline's prior.
     """
-    if outline is None or outline.profile is None or abs(near.vp[2]) < 1e-12:
-        return None
     h, w = int(image.shape[0]), int(image.shape[1])
-    near_row = float(outline.profile.near_row) / outline.scale
-    if not abs(near_row - float(near.vp[1] / near.vp[2])) <= cfg.posts.horizon_agree_frac * h:
+    near_row = _agreed_horizon_row(near, outline, cfg.posts.horizon_agree_frac * h)
+    if near_row is None:
         return None
     return post_height_slope(detect_posts(image, cfg.posts), near_row,
                              cfg.slope.focal_frac * max(h, w), (h - 1) / 2.0, cfg.posts,
@@ -536,15 +550,12 @@ def _skyline(image: np.ndarray, near: EdgePlane, outline: OutlineSlope | None,
     horizon moves a level skyline into a crest or a rise).  The focal length is the
     outline's prior.  None when there is no such horizon.
     """
-    if outline is None or outline.profile is None or abs(near.vp[2]) < 1e-12:
-        return None
     h, w = image.shape[:2]
-    near_row = float(outline.profile.near_row) / outline.scale
-    vp_col, vp_row = float(near.vp[0] / near.vp[2]), float(near.vp[1] / near.vp[2])
-    if not abs(near_row - vp_row) <= cfg.skyline.horizon_agree_frac * h:
+    near_row = _agreed_horizon_row(near, outline, cfg.skyline.horizon_agree_frac * h)
+    if near_row is None:
         return None
-    return skyline_slope(image, near_row, vp_col, cfg.slope.focal_frac * max(h, w),
-                         cfg.skyline, cfg.slope.dead_band_rad)
+    return skyline_slope(image, near_row, float(near.vp[0] / near.vp[2]),
+                         cfg.slope.focal_frac * max(h, w), cfg.skyline, cfg.slope.dead_band_rad)
 
 
 def _with_skyline(dom: DominantSlope, sky: SkylineSlope | None, vp_confidence: float,
