@@ -97,6 +97,8 @@ def test_bad_input_gives_an_error_or_no_verdict():
     for row in (float('nan'), float('inf'), -50.0, H + 30.0, 2.0):
         assert skyline_slope(img, row, XV, F).kind == 'none'
     assert skyline_slope(img, Y1, XV, float('nan')).kind == 'none'
+    assert skyline_slope(img, Y1, 1e300, F).kind == 'none'
+    assert skyline_slope(img, Y1, -5.0 * W, F).kind == 'level'   # a vanishing point aside
     assert skyline_slope(img, Y1, XV, -1.0).kind == 'none'
     assert skyline_slope(img[:12], 6.0, XV, F).kind == 'none'
     assert skyline_slope(img[:, :8], Y1, 4.0, F).kind == 'none'

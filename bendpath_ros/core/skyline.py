@@ -230,10 +230,10 @@ def find_skyline(steps: np.ndarray, rows: np.ndarray, band_x: np.ndarray, vp_col
 
     ``steps`` ``(R, B)`` from :func:`lightness_steps`; ``rows`` the candidate rows of the
     line at ``vp_col``, counted in rows of ``steps``; ``band_x`` ``(B,)`` the bands'
-    centre columns.  Every row of ``rows`` and each of 17
-    tilts in ``[-max_tilt, max_tilt]`` is a candidate; a candidate needs ``min_support`` of
-    the bands it crosses inside the map with a step of at least ``min_step``; the largest
-    sum of capped steps wins.  Returns None when no candidate qualifies.
+    centre columns.  Every row of ``rows`` and each of 17 tilts in ``[-max_tilt,
+    max_tilt]`` is a candidate; a candidate needs ``min_support`` of the bands it crosses
+    inside the map with a step of at least ``min_step``; the largest sum of capped steps
+    wins.  Returns None when no candidate qualifies.
     """
     n, nb = steps.shape
     if rows.size == 0 or n == 0:
@@ -279,6 +279,8 @@ def skyline_slope(image: np.ndarray, horizon_row: float, vp_col: float, focal_px
     k = int(cfg.step_rows)
     if w < cfg.bands or h < 4 * k + 4:
         return _none('image too small', y1, xv)
+    if abs(xv - w / 2.0) > 100.0 * w:
+        return _none('vanishing column far outside the image', y1, xv)
     level_px = f * math.tan(cfg.level_rad)
     drop_px = f * math.tan(max(cfg.max_drop_rad, cfg.level_rad))
     slack = cfg.max_tilt * w + k + 2
