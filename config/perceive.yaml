@@ -377,7 +377,7 @@
     #     horizon_agree_frac: 0.04
     #     # vertical bands; each row of a band is its median lightness [4, 256]
     #     bands: 32
-    #     # rows on each side of the line for the lightness step [1, 32]
+    #     # rows on each side of the line for the lightness step, at 480 image rows (scaled with the image height, at least 2) [1, 32]
     #     step_rows: 4
     #     # lightness step (Lab L, 0-255), darker above, that a band needs to support a skyline [0.1, 255.0]
     #     min_step: 8.0

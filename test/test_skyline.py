@@ -180,3 +180,19 @@ def test_the_skyline_overrules_a_level_outline_and_drops_its_far_plane():
         enabled=False)))
     assert slope_source(off) == 'outline profile' and off.motion == 'maintain'
     assert off.details['outline_surface'] is not None
+
+
+@pytest.mark.parametrize('slope_deg, kind', [(-6.0, 'crest'), (0.0, 'level'), (7.0, 'rise')])
+def test_the_verdict_does_not_depend_on_the_resolution(slope_deg, kind):
+    found = []
+    for scale in (1.0, 2.0, 4.0):             # 160x120, 320x240, 640x480
+        spec = SceneSpec(width=int(160 * scale), height=int(120 * scale),
+                         focal_px=130.0 * scale, pitch_rad=0.08,
+                         slope_rad=math.radians(slope_deg), slope_start_m=11.0)
+        sc = render_scene(spec)
+        vp = sc.camera.vanishing_point(np.array([0.0, 0.0, 1.0]))
+        found.append(skyline_slope(sc.image, vp[1] / vp[2], vp[0] / vp[2], spec.focal_px))
+    assert [r.kind for r in found] == [kind] * 3
+    if kind != 'rise':
+        elev = [r.elevation_rad for r in found]
+        assert max(elev) - min(elev) < math.radians(0.8)
