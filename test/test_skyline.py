@@ -155,6 +155,9 @@ def test_pipeline_uses_the_skyline_where_the_path_left_the_frame_level(seed, mot
     res = understand(scene.image, 'bending', PipelineConfig())
     assert res.motion == motion and slope_source(res) == f'skyline {kind}'
     assert np.sign(res.slope_rad) == np.sign(scene.slope_rad)
+    # half the layout confidence, as the posts' verdicts: an advisor's default
+    # min_confidence (0.3) trusts it wherever the layout is sure
+    assert res.confidence >= 0.5 * res.vanishing.confidence - 1e-9
     sky = res.details['skyline_slope']
     assert sky.kind == kind and abs(sky.horizon_row - res.details['board_planes'][0].vp[1]
                                     / res.details['board_planes'][0].vp[2]) < 0.04 * 480

@@ -562,16 +562,19 @@ def _with_skyline(dom: DominantSlope, sky: SkylineSlope | None, vp_confidence: f
                   cfg: PipelineConfig) -> DominantSlope:
     """Give a level frame the skyline's crest or rise (core.skyline); else keep ``dom``.
 
-    The confidence is half the layout confidence times the line's support (a rise has no
-    line: half of it), like the crest's and the posts' halves: the stage speaks on frames
-    the path itself left undecided.
+    The confidence is half the layout confidence, as for the posts and for a frame the
+    weak outline leaves level: the stage speaks on frames the path itself left undecided
+    (on the six banks its verdicts were right on 22 of 23 sloped frames).  Scaled by the
+    line's support instead, the rises (no line) fell below the advisor's default
+    ``min_confidence`` 0.3, which turns the advice into its fail-safe brake.  The support
+    is the number of bands that carry the line (for a rise: all bands, none shows one).
     """
     if sky is None or not sky.decides:
         return dom
     g = float(sky.slope_rad)
-    support = sky.line.support if sky.line is not None else 0.5
+    support = sky.line.support if sky.line is not None else 1.0
     return DominantSlope(g, motion_for_slope(g, cfg.slope.dead_band_rad),
-                         0.5 * float(np.clip(vp_confidence, 0.0, 1.0)) * support,
+                         0.5 * float(np.clip(vp_confidence, 0.0, 1.0)),
                          support * cfg.skyline.bands, dom.candidates)
 
 
