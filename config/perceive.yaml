@@ -391,6 +391,8 @@
     #     level_rad: 0.05235987755982989
     #     # deepest crest searched below the near horizon, rad [0.01, 1.0]
     #     max_drop_rad: 0.17453292519943295
+    #     # highest far edge of a rise's ground searched above the near horizon (its elevation is the rise's G), rad [0.01, 1.0]
+    #     max_rise_rad: 0.2617993877991494
     #   bending:
     #     # bending surfaces reported (best supported first) [0, 1000]
     #     max_surfaces: 12

@@ -55,7 +55,8 @@ def test_a_treeline_on_the_near_horizon_is_level():
 @pytest.mark.parametrize('drop_px', [25.0, 45.0])
 def test_a_skyline_below_the_near_horizon_is_a_crest(drop_px):
     res = skyline_slope(_terrain(Y1 + drop_px), Y1, XV, F)
-    depression = math.atan2(drop_px, F)
+    cy = (H - 1) / 2.0
+    depression = math.atan((cy - Y1) / F) - math.atan((cy - Y1 - drop_px) / F)
     assert res.kind == 'crest' and res.decides
     assert res.elevation_rad == pytest.approx(-depression, abs=math.radians(0.3))
     assert res.slope_rad == pytest.approx(min(-depression, -1.5 * DB), abs=math.radians(0.3))
@@ -71,8 +72,16 @@ def test_a_rolled_crest_is_found_with_its_tilt():
 def test_ground_above_the_near_horizon_is_a_rise():
     cfg = SkylineConfig()
     res = skyline_slope(_terrain(Y1 - 60.0, band_rows=0), Y1, XV, F, cfg)
-    assert res.kind == 'rise' and res.decides and res.line is None
-    assert res.slope_rad == pytest.approx(max(cfg.level_rad, 1.5 * DB))
+    assert res.kind == 'rise' and res.decides
+    # G is the elevation of the ground's far edge (Eq. 33 with D = f, image centre c)
+    cy = (H - 1) / 2.0
+    far_edge = math.atan((cy - (Y1 - 60.0)) / F) - math.atan((cy - Y1) / F)
+    assert res.line.row == pytest.approx(Y1 - 60.0, abs=1.0)
+    assert res.slope_rad == pytest.approx(far_edge, abs=math.radians(0.3))
+    # ground up to the image's top: no far edge in sight, G is the bound
+    top = skyline_slope(_terrain(-5.0, band_rows=0), Y1, XV, F, cfg)
+    assert top.kind == 'rise' and top.line is None
+    assert top.slope_rad == pytest.approx(max(cfg.level_rad, 1.5 * DB))
     # the same terrain with its skyline at the horizon: sky directly on the ground is level
     flat = skyline_slope(_terrain(Y1, band_rows=0), Y1, XV, F, cfg)
     assert flat.kind == 'level' and flat.line is not None
@@ -133,8 +142,12 @@ def test_rendered_scenes_flat_crest_and_rise():
     res = skyline_slope(sc.image, y1, xv, sc.focal_px)
     assert res.kind == 'crest'
     assert res.elevation_rad == pytest.approx(math.radians(-5.0), abs=math.radians(1.0))
-    sc, y1, xv = _scene(7.0)
-    assert skyline_slope(sc.image, y1, xv, sc.focal_px).kind == 'rise'
+    # an up-slope: no skyline at the horizon, G from its ground's far edge
+    for slope_deg in (7.0, 10.0):
+        sc, y1, xv = _scene(slope_deg)
+        res = skyline_slope(sc.image, y1, xv, sc.focal_px)
+        assert res.kind == 'rise'
+        assert res.slope_rad == pytest.approx(math.radians(slope_deg), abs=math.radians(1.5))
 
 
 def test_slope_source_names_the_skyline():

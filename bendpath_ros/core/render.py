@@ -146,8 +146,8 @@ def _draw_posts(out: np.ndarray, post_slope, lim: int) -> None:
 def _draw_skyline(out: np.ndarray, sky) -> None:
     """Draw the skyline of ``core.skyline`` across the image and the near horizon it met.
 
-    The near horizon is a dashed white line; the skyline cyan when level, red for a crest;
-    a rise (no skyline) draws the horizon alone, yellow.  Thicker when the stage decided.
+    The near horizon is a dashed white line (yellow for a rise); the skyline cyan when
+    level, red for a crest, and a rise's far edge yellow.  Thicker when the stage decided.
     """
     if sky is None or not np.isfinite(sky.horizon_row) or not np.isfinite(sky.vp_col):
         return
@@ -161,7 +161,7 @@ def _draw_skyline(out: np.ndarray, sky) -> None:
     line = sky.line
     if line is None or not np.isfinite(line.row):
         return
-    col = (0, 0, 255) if sky.kind == 'crest' else (255, 255, 0)
+    col = {'crest': (0, 0, 255), 'rise': (0, 230, 255)}.get(sky.kind, (255, 255, 0))
     ends = [(x, line.row + line.tilt * (x - sky.vp_col)) for x in (0.0, w - 1.0)]
     lim = 8 * max(h, w)
     cv2.line(out, _pt(ends[0], lim), _pt(ends[1], lim), col, pen, cv2.LINE_AA)

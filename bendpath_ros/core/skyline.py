@@ -22,8 +22,8 @@ forest edge, the sky -- is that horizon: whatever stands far away stands on it.
 
 The skyline's elevation against the near horizon thus tells the sign of the slope ahead
 without the path: level within a tolerance, a crest below it, none near it for a rise.
-Its size is a bound: a crest's slope is at least as steep as its depression, a rise at
-least the tolerance.
+A crest's depression is a bound (the slope is at least as steep); a rise's far edge, where
+its ground meets the sky, lies at its gradient.
 
 The line (:func:`find_skyline`)
 -------------------------------
@@ -49,8 +49,11 @@ Verdict (:func:`skyline_slope`)
   :func:`~bendpath_ros.core.path_outline.crest_end`.
 - ``'level'``: a line of either polarity within ``level_rad`` of the near horizon.
 - ``'rise'``: no line within ``level_rad`` of the horizon nor below it, while that whole
-  window lies in the image: the terrain ahead hides the horizon.  ``G = level_rad``, at
-  least 1.5 dead bands (the true slope is steeper).
+  window lies in the image: the terrain ahead hides the horizon.  ``G`` is the elevation
+  of the rising ground's far edge -- the strongest line of either polarity up to
+  :attr:`SkylineConfig.max_rise_rad` above the horizon, where the sloped plane's own
+  vanishing line meets the sky (:func:`_rise_edge`) -- else the bound ``level_rad``; at
+  least 1.5 dead bands either way.
 - ``'none'``: no usable horizon (outside the image, not finite) or an image too small.
 
 How the pipeline uses it (``pipeline.understand_bending``): only on frames that every other
@@ -71,10 +74,12 @@ horizon, that the outline's crest test leaves for being too shallow) and 10 righ
 (mostly bends whose track stops at the apex); one crest was a 3.1 deg up-slope (11049,
 under a canopy, level and so wrong before too).  It only speaks on frames left level, so it
 cannot turn a right sign wrong; what it can cost is flat frames, and it cost none.  Median
-abs. error on the sloped frames 1.1-1.5 deg per bank (1.1-1.6 without the stage; the bounds
-of a crest or a rise are not the slope).  Cost: 9.3 ms median, 11 ms p95 per 640x480 frame
-it runs on (about a quarter of the plank frames); on the ycor-dev forest trails it never
-runs (no frame has an agreeing near horizon).
+abs. error on the sloped frames 1.1-1.4 deg per bank (1.1-1.6 without the stage); on the 10
+rises 0.64 deg with G from the far edge (4.8 with the bound ``level_rad`` alone; the far
+edge is wrong by 3-6 deg on 11114, 15084 and 7011, a canopy or haze line).  Cost: 9.3 ms
+median, 11 ms p95 per 640x480 frame it runs on (about a quarter of the plank frames; a rise
+adds the far-edge search); on the ycor-dev forest trails it never runs (no frame has an
+agreeing near horizon).
 
 Prototyped on dumps of the six banks, then chosen (each figure: sloped right / flat kept
 of 671 / 370, from 622 / 331):
@@ -147,6 +152,9 @@ class SkylineConfig:
                              0.001, 0.5)
     max_drop_rad: float = param(float(np.deg2rad(10.0)), 'deepest crest searched below the '
                                 'near horizon, rad', 0.01, 1.0)
+    max_rise_rad: float = param(float(np.deg2rad(15.0)), "highest far edge of a rise's ground "
+                                'searched above the near horizon (its elevation is the '
+                                "rise's G), rad", 0.01, 1.0)
 
 
 @dataclass(frozen=True)
@@ -258,6 +266,19 @@ def find_skyline(steps: np.ndarray, rows: np.ndarray, band_x: np.ndarray, vp_col
                        score=float(score[i, j]))
 
 
+def _elevation(row: float, horizon_row: float, vp_col: float, f: float,
+               centre: tuple[float, float]) -> float:
+    """Angle of image row ``row`` above row ``horizon_row`` at column ``vp_col`` (rad).
+
+    Eq. 33 with ``D = f``, read as in ``core.path_outline``: the difference of the two
+    sight lines' elevations in the camera, ``atan((c_y - row) / d) - atan((c_y - y_1) /
+    d)`` with ``d = hypot(f, vp_col - c_x)`` and ``c`` the image centre (a pitched camera's
+    rows are not evenly spaced in angle).
+    """
+    d = math.hypot(f, vp_col - centre[0])
+    return math.atan((centre[1] - row) / d) - math.atan((centre[1] - horizon_row) / d)
+
+
 def _step_rows(step_rows: int, height: int) -> int:
     """Return ``step_rows`` (given at 480 image rows) for an image ``height`` rows high.
 
@@ -307,9 +328,10 @@ def skyline_slope(image: np.ndarray, horizon_row: float, vp_col: float, focal_px
     rows = np.arange(math.ceil(lo), math.floor(hi) + 1, dtype=np.float64)
     line = find_skyline(steps, rows, band_x, xv, cfg.max_tilt, cfg.min_step, cfg.min_support)
     floor = 1.5 * dead_band_rad
+    centre = ((w - 1) / 2.0, (h - 1) / 2.0)
     if line is not None:
         line = SkylineLine(line.row + top, line.tilt, line.support, line.score)
-        elev = math.atan2(y1 - line.row, f)
+        elev = _elevation(line.row, y1, xv, f, centre)
         if elev < -cfg.level_rad:
             return SkylineSlope('crest', min(elev, -floor), elev, line, y1, xv,
                                 'skyline below the near horizon')
@@ -322,7 +344,38 @@ def skyline_slope(image: np.ndarray, horizon_row: float, vp_col: float, focal_px
                           cfg.min_support)
     if either is not None:
         either = SkylineLine(either.row + top, either.tilt, either.support, either.score)
-        return SkylineSlope('level', 0.0, math.atan2(y1 - either.row, f), either, y1, xv,
-                            'skyline at the near horizon (lighter above)')
-    return SkylineSlope('rise', max(cfg.level_rad, floor), None, None, y1, xv,
-                        'no skyline at or below the near horizon')
+        return SkylineSlope('level', 0.0, _elevation(either.row, y1, xv, f, centre), either,
+                            y1, xv, 'skyline at the near horizon (lighter above)')
+    edge = _rise_edge(img, y1, xv, f, level_px, k, cfg)
+    if edge is None:
+        return SkylineSlope('rise', max(cfg.level_rad, floor), None, None, y1, xv,
+                            'no skyline at or below the near horizon; no far edge found')
+    elev = _elevation(edge.row, y1, xv, f, centre)
+    return SkylineSlope('rise', max(elev, cfg.level_rad, floor), elev, edge, y1, xv,
+                        'no skyline at or below the near horizon; far edge above it')
+
+
+def _rise_edge(img: np.ndarray, y1: float, xv: float, f: float, level_px: float, k: int,
+               cfg: SkylineConfig) -> SkylineLine | None:
+    """Return the far edge of a rise's ground: the strongest line above the level window.
+
+    An up-slope's ground ends at its own vanishing line, ``f tan(theta)`` above the near
+    horizon, where it meets the sky (or whatever lies beyond); the line of either polarity
+    (:attr:`SkylineConfig.min_level_step`) between ``level_rad`` and ``max_rise_rad`` above
+    the horizon is taken for it.  None when no line qualifies there.
+    """
+    rise_px = f * math.tan(max(cfg.max_rise_rad, cfg.level_rad))
+    slack = cfg.max_tilt * img.shape[1] + k + 2
+    top = max(0, int(math.floor(y1 - rise_px - slack)))
+    bottom = min(img.shape[0], int(math.ceil(y1 - level_px + slack)))
+    if bottom - top < 2 * k + 3:
+        return None
+    steps = np.abs(lightness_steps(band_lightness(img, (top, bottom), cfg.bands), k))
+    lo = max(float(k), y1 - rise_px - top)
+    hi = min(float(bottom - top - k), y1 - level_px - top)
+    rows = np.arange(math.ceil(lo), math.floor(hi) + 1, dtype=np.float64)
+    band_x = (np.arange(cfg.bands) + 0.5) * (img.shape[1] // cfg.bands)
+    edge = find_skyline(steps, rows, band_x, xv, cfg.max_tilt, cfg.min_level_step,
+                        cfg.min_support)
+    return None if edge is None else SkylineLine(edge.row + top, edge.tilt, edge.support,
+                                                 edge.score)
