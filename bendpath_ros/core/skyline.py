@@ -76,10 +76,11 @@ under a canopy, level and so wrong before too).  It only speaks on frames left l
 cannot turn a right sign wrong; what it can cost is flat frames, and it cost none.  Median
 abs. error on the sloped frames 1.1-1.4 deg per bank (1.1-1.6 without the stage); on the 10
 rises 0.64 deg with G from the far edge (4.8 with the bound ``level_rad`` alone; the far
-edge is wrong by 3-6 deg on 11114, 15084 and 7011, a canopy or haze line).  Cost: 9.3 ms
-median, 11 ms p95 per 640x480 frame it runs on (about a quarter of the plank frames; a rise
-adds the far-edge search); on the ycor-dev forest trails it never runs (no frame has an
-agreeing near horizon).
+edge is wrong by 3-6 deg on 11114, 15084 and 7011, a canopy or haze line).  Cost per
+640x480 frame it runs on (about a quarter of the plank frames), 80 generated frames with
+their true horizon: 9.2-9.4 ms median (p95 11-12) for a level or crest verdict, 19 ms (p95
+22) for a rise, which searches the far edge too; on the ycor-dev forest trails it never runs
+(no frame has an agreeing near horizon).
 
 Prototyped on dumps of the six banks, then chosen (each figure: sloped right / flat kept
 of 671 / 370, from 622 / 331):
