@@ -85,10 +85,12 @@ their true horizon: 9.2-9.4 ms median (p95 11-12) for a level or crest verdict, 
 Prototyped on dumps of the six banks, then chosen (each figure: sloped right / flat kept
 of 671 / 370, from 622 / 331):
 
-- The line searched anywhere from 15 deg above to 10 deg below the horizon, a rise for
-  lines above ``level_rad``: 638 / 330 and 8 of 16 false rises on flat frames under a
-  canopy (the lower edge of an overhead canopy is a darker-above line too).  Searched only
-  up to ``level_rad`` above: 646 / 330.  The level test of either polarity then costs two
+- The line searched from 15 deg above to 10 deg below the horizon (the strongest wins):
+  638 / 330; reading a line above ``level_rad`` as a rise too gave 8 more up-slopes for 16
+  flat frames lost (counted on all level frames, before the horizon test; the lower edge
+  of an overhead canopy is a darker-above line too).  Searched only up to ``level_rad``
+  above, so that a raised line is no line (a rise): 646 / 330.  The level test of either
+  polarity then costs two
   up-slopes for the one flat frame it keeps flat (644 / 331 at ``min_level_step`` 12; 640 /
   331 at 8, where rails and far paths make level lines).  It was kept for the real-world
   case of a bright sky directly on the ground.
@@ -99,8 +101,8 @@ of 671 / 370, from 622 / 331):
   223 / 224 / 225, flat kept flat 331 / 331 / 331 / 330).  0.04 is kept because its largest
   allowed horizon error (19 px at 480 rows, 2 deg at the focal prior) stays below the
   level tolerance: a wrong horizon moves a level skyline into a crest or a rise.  Without
-  the agreement test, three flat frames with a wrong board plane (errors of 46-243 px)
-  turned into crests or rises.
+  the agreement test: 646 / 330 (in the 15-deg search, three flat frames with a wrong
+  board plane, horizon errors of 46-243 px, turned into crests or rises).
 - A ground-likeness test above the horizon (the colour 1.2-3 deg above against the ground
   0.2-0.35 image heights below; up-slopes show ground there, flat frames trees or sky):
   +7 up-slopes for 6 flat frames lost at the best threshold -- weaker than the line test.
