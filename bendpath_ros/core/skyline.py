@@ -111,7 +111,7 @@ of 671 / 370, from 622 / 331):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -297,6 +297,50 @@ def _none(reason: str, horizon_row: float = float('nan'), vp_col: float = float(
     return SkylineSlope('none', None, horizon_row=horizon_row, vp_col=vp_col, reason=reason)
 
 
+@dataclass(frozen=True)
+class _StepMap:
+    """The lightness steps of the image rows ``[top, top + len(steps))``, per band."""
+
+    steps: np.ndarray      # (R, B), lightness_steps of band_lightness
+    top: int               # image row of steps[0]
+    band_x: np.ndarray     # (B,) band centre columns
+    k: int                 # step_rows used
+
+
+def _step_map(img: np.ndarray, y1: float, above_px: float, below_px: float, k: int,
+              cfg: SkylineConfig) -> _StepMap | None:
+    """Return the step map of the rows from ``above_px`` above to ``below_px`` below ``y1``.
+
+    The rows are widened by the tilt's reach across the image and the step's ``k`` rows
+    and clipped to the image; None when fewer than ``2 k + 3`` rows remain.
+    """
+    h, w = img.shape[:2]
+    slack = cfg.max_tilt * w + k + 2
+    top = max(0, int(math.floor(y1 - above_px - slack)))
+    bottom = min(h, int(math.ceil(y1 + below_px + slack)))
+    if bottom - top < 2 * k + 3:
+        return None
+    steps = lightness_steps(band_lightness(img, (top, bottom), cfg.bands), k)
+    return _StepMap(steps, top, (np.arange(cfg.bands) + 0.5) * (w // cfg.bands), k)
+
+
+def _best_line(sm: _StepMap, first: float, last: float, xv: float, cfg: SkylineConfig,
+               either: bool) -> SkylineLine | None:
+    """Return :func:`find_skyline`'s line with its row at ``xv`` in image rows [first, last].
+
+    ``either``: steps of either polarity (``min_level_step``), else darker above
+    (``min_step``).  Rows without ``k`` step rows of the map on both sides are left out.
+    """
+    n = sm.steps.shape[0]
+    lo = max(float(sm.k), first - sm.top)
+    hi = min(float(n - sm.k), last - sm.top)
+    rows = np.arange(math.ceil(lo), math.floor(hi) + 1, dtype=np.float64)
+    steps, min_step = (np.abs(sm.steps), cfg.min_level_step) if either else (sm.steps,
+                                                                              cfg.min_step)
+    line = find_skyline(steps, rows, sm.band_x, xv, cfg.max_tilt, min_step, cfg.min_support)
+    return None if line is None else replace(line, row=line.row + sm.top)
+
+
 def skyline_slope(image: np.ndarray, horizon_row: float, vp_col: float, focal_px: float,
                   config: SkylineConfig | None = None,
                   dead_band_rad: float = float(np.deg2rad(2.0))) -> SkylineSlope:
@@ -319,34 +363,22 @@ def skyline_slope(image: np.ndarray, horizon_row: float, vp_col: float, focal_px
         return _none('vanishing column far outside the image', y1, xv)
     level_px = f * math.tan(cfg.level_rad)
     drop_px = f * math.tan(max(cfg.max_drop_rad, cfg.level_rad))
-    slack = cfg.max_tilt * w + k + 2
-    top, bottom = int(math.floor(y1 - level_px - slack)), int(math.ceil(y1 + drop_px + slack))
-    top, bottom = max(0, top), min(h, bottom)
-    if not (k < y1 - top and bottom - y1 > k) or bottom - top < 2 * k + 3:
+    sm = _step_map(img, y1, level_px, drop_px, k, cfg)
+    if sm is None or not (k < y1 - sm.top and sm.top + sm.steps.shape[0] - y1 > k):
         return _none('near horizon outside the image', y1, xv)
-    steps = lightness_steps(band_lightness(img, (top, bottom), cfg.bands), k)
-    band_x = (np.arange(cfg.bands) + 0.5) * (w // cfg.bands)
-    lo = max(float(k), y1 - level_px - top)
-    hi = min(float(bottom - top - k), y1 + drop_px - top)
-    rows = np.arange(math.ceil(lo), math.floor(hi) + 1, dtype=np.float64)
-    line = find_skyline(steps, rows, band_x, xv, cfg.max_tilt, cfg.min_step, cfg.min_support)
     floor = 1.5 * dead_band_rad
     centre = ((w - 1) / 2.0, (h - 1) / 2.0)
+    line = _best_line(sm, y1 - level_px, y1 + drop_px, xv, cfg, either=False)
     if line is not None:
-        line = SkylineLine(line.row + top, line.tilt, line.support, line.score)
         elev = _elevation(line.row, y1, xv, f, centre)
         if elev < -cfg.level_rad:
             return SkylineSlope('crest', min(elev, -floor), elev, line, y1, xv,
                                 'skyline below the near horizon')
         return SkylineSlope('level', 0.0, elev, line, y1, xv, 'skyline at the near horizon')
-    whole = y1 - level_px - k >= 0 and y1 + level_px + k <= h
-    if not whole:
+    if not (y1 - level_px - k >= 0 and y1 + level_px + k <= h):
         return _none('level window not inside the image', y1, xv)
-    near = rows[np.abs(rows + top - y1) <= level_px]
-    either = find_skyline(np.abs(steps), near, band_x, xv, cfg.max_tilt, cfg.min_level_step,
-                          cfg.min_support)
+    either = _best_line(sm, y1 - level_px, y1 + level_px, xv, cfg, either=True)
     if either is not None:
-        either = SkylineLine(either.row + top, either.tilt, either.support, either.score)
         return SkylineSlope('level', 0.0, _elevation(either.row, y1, xv, f, centre), either,
                             y1, xv, 'skyline at the near horizon (lighter above)')
     edge = _rise_edge(img, y1, xv, f, level_px, k, cfg)
@@ -368,17 +400,6 @@ def _rise_edge(img: np.ndarray, y1: float, xv: float, f: float, level_px: float,
     the horizon is taken for it.  None when no line qualifies there.
     """
     rise_px = f * math.tan(max(cfg.max_rise_rad, cfg.level_rad))
-    slack = cfg.max_tilt * img.shape[1] + k + 2
-    top = max(0, int(math.floor(y1 - rise_px - slack)))
-    bottom = min(img.shape[0], int(math.ceil(y1 - level_px + slack)))
-    if bottom - top < 2 * k + 3:
-        return None
-    steps = np.abs(lightness_steps(band_lightness(img, (top, bottom), cfg.bands), k))
-    lo = max(float(k), y1 - rise_px - top)
-    hi = min(float(bottom - top - k), y1 - level_px - top)
-    rows = np.arange(math.ceil(lo), math.floor(hi) + 1, dtype=np.float64)
-    band_x = (np.arange(cfg.bands) + 0.5) * (img.shape[1] // cfg.bands)
-    edge = find_skyline(steps, rows, band_x, xv, cfg.max_tilt, cfg.min_level_step,
-                        cfg.min_support)
-    return None if edge is None else SkylineLine(edge.row + top, edge.tilt, edge.support,
-                                                 edge.score)
+    sm = _step_map(img, y1, rise_px, -level_px, k, cfg)
+    return None if sm is None else _best_line(sm, y1 - rise_px, y1 - level_px, xv, cfg,
+                                              either=True)
