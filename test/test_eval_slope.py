@@ -65,6 +65,9 @@ def test_the_logistic_fit_recovers_a_known_model():
     # equal weight per source: 3 samples of A and 1 of B carry the same total weight
     sw = source_weights(np.array(['A', 'A', 'A', 'B'], object))
     assert math.isclose(sw[:3].sum(), sw[3:].sum())
+    # a scaled source (by name prefix) carries that fraction of another's total weight
+    sw = source_weights(np.array(['gen:1', 'gen:1', 'B'], object), {'gen': 0.25})
+    assert math.isclose(sw[:2].sum(), 0.25 * sw[2])
 
 
 @pytest.fixture(scope='module')

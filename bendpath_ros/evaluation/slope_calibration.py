@@ -11,7 +11,8 @@ are left out of the fit.
 
 The fit is an L2-regularised logistic regression (Newton steps); each source (data set)
 carries the same total weight, so the many generated frames do not drown the
-independent renderer and the real roads.  ``--fit`` writes the coefficients to
+independent renderer and the real roads; ``--source-weight gen=0.25`` scales a source
+down further (the generator the cues were tuned on).  ``--fit`` writes the coefficients to
 ``core/slope_cues/_calibration_table.py``; without it the current table is only checked.
 The command prints the reliability table (confidence bin -> fraction right, count) on the
 fitted and on the held-out frames, and ``--records FILE`` keeps the per-frame records
@@ -68,11 +69,30 @@ def fit_logistic(x: np.ndarray, y: np.ndarray, weight: np.ndarray, l2: float = 1
     return beta[:-1], float(beta[-1])
 
 
-def source_weights(source: np.ndarray) -> np.ndarray:
-    """Return per-sample weights giving each source the same total weight (mean 1)."""
+def source_weights(source: np.ndarray, scale: dict[str, float] | None = None) -> np.ndarray:
+    """Return per-sample weights giving each source the same total weight (mean 1).
+
+    ``scale`` multiplies the weight of the sources whose name starts with a key (e.g.
+    ``{'gen': 0.25}``: the generator the cues were tuned on counts a quarter of an
+    independent source).
+    """
     names, counts = np.unique(source, return_counts=True)
     per = {n: len(source) / (len(names) * c) for n, c in zip(names, counts, strict=True)}
+    for n in per:
+        for prefix, f in (scale or {}).items():
+            if str(n).startswith(prefix):
+                per[n] *= f
     return np.array([per[s] for s in source])
+
+
+def _source_scale(items: list[str]) -> dict[str, float]:
+    out = {}
+    for item in items:
+        name, sep, value = item.partition('=')
+        if not sep or not name:
+            raise SystemExit(f'--source-weight {item!r}: expected NAME=WEIGHT')
+        out[name] = float(value)
+    return out
 
 
 def write_table(w: np.ndarray, b: float, note: str, path: Path = TABLE_FILE) -> None:
@@ -104,7 +124,10 @@ def main(argv=None) -> int:
     ap.add_argument('--fit', action='store_true', help='write the fitted table')
     ap.add_argument('--records', metavar='FILE', help='read / write per-frame records here')
     ap.add_argument('--jobs', type=int, default=1)
-    ap.add_argument('--l2', type=float, default=1.0)
+    ap.add_argument('--l2', type=float, default=1.0, help='L2 penalty on the weights')
+    ap.add_argument('--source-weight', nargs='*', default=[], metavar='NAME=W',
+                    help='scale the weight of the sources whose name starts with NAME '
+                         '(e.g. gen=0.25)')
     args = ap.parse_args(argv)
     records: list[dict] = []
     if args.records and Path(args.records).is_file():
@@ -119,10 +142,12 @@ def main(argv=None) -> int:
     held = np.isin(split, args.holdout)
     if args.fit:
         fit = ~held
-        w, b = fit_logistic(x[fit], y[fit].astype(float), source_weights(source[fit]), args.l2)
+        weights = source_weights(source[fit], _source_scale(args.source_weight))
+        w, b = fit_logistic(x[fit], y[fit].astype(float), weights, args.l2)
         sets = ', '.join(sorted(set(source[fit])))
-        write_table(w, b, f'Fitted on {int(fit.sum())} decisions of {sets} (held out: '
-                          f"{' '.join(args.holdout) or 'none'}) by\n"
+        write_table(w, b, f'Fitted on {int(fit.sum())} decisions of {sets}\n(held out: '
+                          f"{' '.join(args.holdout) or 'none'}; l2 {args.l2:g}; source "
+                          f"weights {' '.join(args.source_weight) or 'equal'}) by\n"
                           'python -m bendpath_ros.evaluation.slope_calibration --fit.')
         table = {'intercept': b, 'weights': dict(zip(FEATURE_NAMES, w, strict=True))}
         print('\nweights: ' + ', '.join(f'{n} {v:+.2f}' for n, v in table['weights'].items()

@@ -23,7 +23,7 @@ import numpy as np
 from bendpath_ros.core.slope_cues._calibration_table import TABLE
 from bendpath_ros.core.slope_cues.verdict import SlopeVerdict
 
-__all__ = ['SOURCES', 'FEATURE_NAMES', 'features', 'predict']
+__all__ = ['SOURCES', 'FEATURE_NAMES', 'NEAR_DEAD_BAND_DEG', 'features', 'predict']
 
 #: Every ``source`` a deciding verdict can have (one indicator feature each).
 SOURCES = ('outline profile', 'outline crest', 'horizontal (weak outline)', 'board width far',
@@ -32,6 +32,9 @@ SOURCES = ('outline profile', 'outline crest', 'horizontal (weak outline)', 'boa
 
 _CONTINUOUS = ('level', 'margin', 'near_dead_band', 'steep', 'log_support', 'gain', 'sigma',
                'far_rows', 'vp_confidence', 'agree', 'disagree')
+#: Width (deg) of the ramp of the ``near_dead_band`` feature: about the median magnitude
+#: error of the deciding cues on independent data (1.2-1.8 deg on slope-dev, docs/slope.md).
+NEAR_DEAD_BAND_DEG = 2.0
 #: Names of the entries of :func:`features`, in order.
 FEATURE_NAMES = tuple(f'source={s}' for s in SOURCES) + _CONTINUOUS
 
@@ -41,9 +44,9 @@ def features(verdict: SlopeVerdict, agree: int, disagree: int, vp_confidence: fl
     """Return the feature vector ``(len(FEATURE_NAMES),)`` of a deciding verdict.
 
     ``margin``: ``(|G| - dead band)`` in degrees over 15, clipped to 0..1 (0 for level);
-    ``near_dead_band``: 1 at the dead band's edge falling to 0 one degree beyond it (0 for
-    level): the cues' magnitude errors are about a degree, so a G just beyond the dead band
-    is as likely to belong inside it;
+    ``near_dead_band``: 1 at the dead band's edge falling to 0 :data:`NEAR_DEAD_BAND_DEG`
+    beyond it (0 for level): the cues' magnitude errors are one to two degrees, so a G
+    just beyond the dead band is about as likely to belong inside it;
     ``steep``: 1 for ``|G| > 20`` deg (steeper than most paths a ground robot drives, and
     where most fits that ran away end);
     ``log_support``: ``log(1 + support) / 6``; ``gain``, ``sigma`` (residual px / 10,
@@ -57,7 +60,8 @@ def features(verdict: SlopeVerdict, agree: int, disagree: int, vp_confidence: fl
     g = abs(float(verdict.slope_rad or 0.0))
     level = verdict.kind == 'level'
     margin = 0.0 if level else np.clip(math.degrees(g - dead_band_rad) / 15.0, 0.0, 1.0)
-    near = 0.0 if level else np.clip(1.0 - math.degrees(g - dead_band_rad), 0.0, 1.0)
+    near = 0.0 if level else np.clip(1.0 - math.degrees(g - dead_band_rad) / NEAR_DEAD_BAND_DEG,
+                                     0.0, 1.0)
     vals = {'level': float(level), 'margin': margin, 'near_dead_band': float(near),
             'steep': float(g > math.radians(20.0)),
             'log_support': math.log1p(max(float(ev.get('support', 0.0)), 0.0)) / 6.0,
