@@ -14,7 +14,12 @@ from bendpath_ros.core.pipeline import understand
 from bendpath_ros.core.slope import DominantSlope, SlopeCandidates, SlopeConfig
 from bendpath_ros.core.slope_cues import DecisionConfig, SlopeVerdict, arbitrate
 from bendpath_ros.core.slope_cues.arbitrate import choose_verdict
-from bendpath_ros.core.slope_cues.calibration import FEATURE_NAMES, features, predict
+from bendpath_ros.core.slope_cues.calibration import (
+    FEATURE_NAMES,
+    NEAR_DEAD_BAND_DEG,
+    features,
+    predict,
+)
 from bendpath_ros.core.slope_cues.verdict import level_without_rise, vanishing_verdict
 
 DB = math.radians(2.0)
@@ -90,6 +95,22 @@ def test_the_calibration_gives_probabilities_and_reads_its_features():
     # a hand-made table: the probability follows the logistic of the weighted sum
     table = {'intercept': -1.0, 'weights': {'agree': 2.0}}
     assert math.isclose(float(predict(x, table)), 1.0 / (1.0 + math.exp(-1.0)))
+
+
+def test_a_slope_just_beyond_the_dead_band_reads_as_near_it():
+    # near_dead_band: 1 at the dead band's edge, falling linearly to 0 NEAR_DEAD_BAND_DEG
+    # beyond it; 0 for level verdicts (a level verdict is not near the band's edge)
+    i = FEATURE_NAMES.index('near_dead_band')
+    for deg, want in ((2.0, 1.0), (2.0 + NEAR_DEAD_BAND_DEG / 2, 0.5),
+                      (2.0 + NEAR_DEAD_BAND_DEG, 0.0), (12.0, 0.0)):
+        x = features(v('outline', 'slope', deg, 'outline profile'), 0, 0, 0.5, DB)
+        assert math.isclose(x[i], want, abs_tol=1e-9), deg
+    assert features(WEAK_LEVEL, 0, 0, 0.5, DB)[i] == 0.0
+    # the shipped calibration trusts a read just beyond the band less than a clear one
+    p = predict(np.vstack([features(v('outline', 'slope', s * deg, 'outline profile',
+                                      support=200.0, gain=0.95, far_rows=80.0), 0, 0, 0.5, DB)
+                           for deg in (2.3, 8.0) for s in (1, -1)]))
+    assert p[0] < p[2] and p[1] < p[3]
 
 
 def _dominant(deg: float, support: float) -> DominantSlope:
