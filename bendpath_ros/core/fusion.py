@@ -96,13 +96,14 @@ the two masks where both vote, ``(w_f c_f + w_b c_b) / (w_f + w_b) * (0.5 + 0.5 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
 
 from bendpath_ros.core.forest import ForestConfig, understand_forest
-from bendpath_ros.core.methods import METHODS
+from bendpath_ros.core.lines import detect_segments
+from bendpath_ros.core.methods import METHODS, takes_segments
 from bendpath_ros.core.types import PATH_LABELS, Label, SceneUnderstanding, Surface
 
 
@@ -368,11 +369,34 @@ def understand_auto(image: np.ndarray, config) -> SceneUnderstanding:
     which bounds the time of ``auto``; then ``slope_rad`` / ``motion`` are None.
     Otherwise (always with the default gate of 1) the bending method runs on the pipeline
     config and both are fused.
+
+    With the default gate both methods run on every frame, so the line segments are
+    detected once (``config.lines``, the bending method's resolution) and both read them:
+    the forest method its view at its working resolution
+    (:func:`~bendpath_ros.core.forest.understand.understand_forest`, ``segments=``), the
+    bending method all of them.  The detection's time is ``timings_ms['lines']``.  With a
+    gate below 1 the forest method detects on its small working image (the cheap path
+    the gate is for) and the bending method, when it runs, on its own.
     """
     fcfg, ucfg = _configs(config)
-    forest = understand_forest(image, fcfg)
+    segments = None
+    line_cfg = getattr(config, 'lines', None)
+    if (ucfg.bending_gate >= 1.0 and 'bending' in METHODS and line_cfg is not None
+            and takes_segments(METHODS['bending'])):
+        # Both methods run: the frame's segments are detected once, at the bending
+        # method's resolution (its far, thin structures need it), and every stage of both
+        # methods reads them (the forest method takes its view of them, filtered at its
+        # working resolution).
+        t0 = time.perf_counter()
+        segments = detect_segments(image, line_cfg)
+        lines_ms = (time.perf_counter() - t0) * 1000.0
+    forest = understand_forest(image, fcfg, segments=segments)
     bending = None
     run_bending = ucfg.bending_gate >= 1.0 or forest.confidence < ucfg.bending_gate
     if run_bending and 'bending' in METHODS:
-        bending = METHODS['bending'](image, config)
-    return fuse(forest, bending, ucfg)
+        bending = (METHODS['bending'](image, config) if segments is None
+                   else METHODS['bending'](image, config, segments=segments))
+    result = fuse(forest, bending, ucfg)
+    if segments is None:
+        return result
+    return replace(result, timings_ms={'lines': lines_ms, **result.timings_ms})

@@ -526,14 +526,20 @@ def _rise_checked(verdicts: dict, image: np.ndarray, near: EdgePlane, scfg: Slop
     return {**verdicts, **{c: level_without_rise(verdicts[c], above, scfg) for c in up}}
 
 
-def understand_bending(image: np.ndarray, config: PipelineConfig) -> SceneUnderstanding:
-    """Run the bending method of the paper (Sec. 3); see :func:`understand`."""
+def understand_bending(image: np.ndarray, config: PipelineConfig,
+                       segments: np.ndarray | None = None) -> SceneUnderstanding:
+    """Run the bending method of the paper (Sec. 3); see :func:`understand`.
+
+    ``segments`` are the frame's line segments (Eq. 1) when a caller already detected them
+    with ``config.lines`` (the ``auto`` method detects once and shares them with the
+    forest method); None detects them here.
+    """
     timer = _Timer()
     shape = (int(image.shape[0]), int(image.shape[1]))
     if shape[0] < 4 or shape[1] < 4:
         return _empty_result('bending', shape, timer, 'image smaller than 4x4')
     cfg = config
-    seg = detect_segments(image, cfg.lines)
+    seg = detect_segments(image, cfg.lines) if segments is None else segments
     timer.lap('lines')
     if seg.shape[0] < 2:
         res = _empty_result('bending', shape, timer, 'fewer than 2 line segments')

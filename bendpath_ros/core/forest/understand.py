@@ -58,7 +58,7 @@ from bendpath_ros.core.forest.road import (
 )
 from bendpath_ros.core.forest.road_vp import RoadVPConfig, road_vanishing_point
 from bendpath_ros.core.forest.trunks import TrunkConfig, find_trunk_pairs
-from bendpath_ros.core.lines import LineConfig, detect_segments, prepare_bgr
+from bendpath_ros.core.lines import LineConfig, detect_segments, filter_segments, prepare_bgr
 from bendpath_ros.core.types import Label, SceneUnderstanding, Surface, VanishingPoints
 from bendpath_ros.core.vanishing import VanishingConfig, estimate_vanishing_points
 
@@ -251,9 +251,17 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
         if not len(seg):
             seg, segments_full = np.zeros((0, 4)), np.zeros((0, 4))
     else:
-        segments_full = np.asarray(segments, float).reshape(-1, 4)
-        segments_full = segments_full[np.all(np.isfinite(segments_full), axis=1)]
-        seg = segments_full / np.array([sx, sy, sx, sy])
+        # A detection shared with the other stages of the frame (full resolution, e.g. the
+        # bending method's in ``auto``; usually finer than the working image).  Mapped to
+        # work pixels (pixel-centre convention, as detect_segments maps a resized image)
+        # and filtered as a detection of the working image would be (``cfg.lines``:
+        # min_length in work pixels, lambda_l, max_segments): the short segments that
+        # only the finer detection resolves are texture at this scale.
+        full = np.asarray(segments, float).reshape(-1, 4)
+        full = full[np.all(np.isfinite(full), axis=1)]
+        s = np.array([sx, sy, sx, sy])
+        seg = filter_segments((full + 0.5) / s - 0.5, cfg.lines)
+        segments_full = (seg + 0.5) * s - 0.5
     tick('segments')
 
     vanishing = None
