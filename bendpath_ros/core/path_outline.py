@@ -1149,6 +1149,23 @@ def seed_plane(image: np.ndarray, config: OutlineConfig | None = None) -> EdgePl
     upwards or the vanishing point is not above the rows.
     """
     cfg = config or OutlineConfig()
+    d2 = _seed_distance(image, cfg)
+    return None if d2 is None else _seed_plane_from(d2, np.shape(image)[:2], cfg)
+
+
+def _seed_box(h: int, w: int, y_lo: int) -> tuple[slice, slice]:
+    """Return the bottom-centre seed box of :func:`seed_plane` (halved rows below ``y_lo``)."""
+    return np.s_[(int(0.88 * h) - y_lo) // 2:(int(0.98 * h) - y_lo) // 2,
+                 int(0.42 * w) // 2:int(0.58 * w) // 2]
+
+
+def _seed_distance(image: np.ndarray, cfg: OutlineConfig) -> np.ndarray | None:
+    """Squared Mahalanobis distance to the seed box's Lab Gaussian (:func:`seed_plane`).
+
+    On the rows below ``seed_top_frac * H``, the image halved; it does not depend on the
+    gate ``seed_gate_d2``, so :func:`seeded_outline` computes it once for all its gates.
+    None for an image smaller than 32 pixels.
+    """
     if np.ndim(image) < 2 or min(np.shape(image)[:2]) < 32:
         return None
     img = prepare_bgr(image)[0]
@@ -1158,11 +1175,18 @@ def seed_plane(image: np.ndarray, config: OutlineConfig | None = None) -> EdgePl
     # (y_lo + 2 i + 0.5, 2 j + 0.5)
     lab = cv2.cvtColor(cv2.pyrDown(img[y_lo:]), cv2.COLOR_BGR2Lab).astype(np.float32)
     lab[..., 0] *= cfg.lightness_weight
-    hs, ws = lab.shape[:2]
-    box = np.s_[(int(0.88 * h) - y_lo) // 2:(int(0.98 * h) - y_lo) // 2,
-                int(0.42 * w) // 2:int(0.58 * w) // 2]
-    mu, inv, _ = _gaussian(lab[box].reshape(-1, 3))
-    near = (_mahalanobis2(lab, mu, inv) < cfg.seed_gate_d2).astype(np.uint8)
+    mu, inv, _ = _gaussian(lab[_seed_box(h, w, y_lo)].reshape(-1, 3))
+    return _mahalanobis2(lab, mu, inv)
+
+
+def _seed_plane_from(d2: np.ndarray, shape: tuple[int, int], cfg: OutlineConfig
+                     ) -> EdgePlane | None:
+    """Return the near plane of :func:`seed_plane` from its distance map ``d2`` and gate."""
+    h, w = int(shape[0]), int(shape[1])
+    y_lo = int(cfg.seed_top_frac * h)
+    hs, ws = d2.shape[:2]
+    box = _seed_box(h, w, y_lo)
+    near = (d2 < cfg.seed_gate_d2).astype(np.uint8)
     near = cv2.morphologyEx(near, cv2.MORPH_CLOSE, np.ones((3, 5), np.uint8))
     rows = np.arange(1, min(hs, (int(0.97 * h) - y_lo) // 2))
     c = ws // 2
@@ -1224,8 +1248,12 @@ def seeded_outline(image: np.ndarray, vp2: np.ndarray, config: OutlineConfig | N
     """
     cfg = config or OutlineConfig()
     track_cfg = replace(cfg, track_mode=cfg.seed_track_mode, widen_trim=cfg.seed_widen_trim)
+    d2 = _seed_distance(image, cfg)        # the same for every gate
+    if d2 is None:
+        return None
     for gate in (cfg.seed_gate_d2, cfg.seed_retry_tight_d2, cfg.seed_retry_loose_d2):
-        seed = seed_plane(image, replace(cfg, seed_gate_d2=gate)) if gate > 0 else None
+        seed = (_seed_plane_from(d2, np.shape(image)[:2], replace(cfg, seed_gate_d2=gate))
+                if gate > 0 else None)
         if seed is None:
             continue
         out = outline_slope(image, seed, vp2, track_cfg, slope_config)
