@@ -94,3 +94,23 @@ def test_bench_runs_and_reports_stages(tmp_path, capsys):
         assert st['geometry']['median'] >= st['lines']['median']
         assert rep[label]['segments_per_frame'] > 10
     assert 'median ms' in capsys.readouterr().out
+
+
+def test_bench_stream_times_a_sequence_beside_a_baseline(tmp_path, capsys):
+    """--stream: every frame of the drive once per pass, this release and the baseline."""
+    from bendpath_ros.cli.bench import _package_root
+
+    out = tmp_path / 'stream.json'
+    assert main(['bench', '--stream', '--count', '3', '--repeat', '2', '--baseline',
+                 str(_package_root()), '--json', str(out)]) == 0
+    rep = json.loads(out.read_text())['stream']
+    assert rep['mode'] == 'stream' and rep['frames'] == 3 and rep['repeat'] == 2
+    for side in ('this', 'baseline'):
+        st = rep[side]
+        assert st['total_cpu_ms']['median'] > 0
+        assert st['total_wall_ms']['p95'] >= st['total_wall_ms']['median']
+        assert 'lines' in st['stages_ms'] and 'fusion' in st['stages_ms']
+    text = capsys.readouterr().out
+    assert 'baseline median ms' in text and 'total (CPU)' in text
+    assert main(['bench', '--stream', '--count', '2', '--baseline',
+                 str(tmp_path / 'nothing')]) == 2

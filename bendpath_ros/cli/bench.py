@@ -7,6 +7,14 @@ imported, and ``cv2.setNumThreads(1)``), so that the figures describe one core. 
 (:func:`~bendpath_ros.core.angle_projections.find_angle_projections`) and their sum
 ``geometry``.  When :mod:`bendpath_ros.core.pipeline` exists, ``understand`` is timed too
 and its ``SceneUnderstanding.timings_ms`` are reported per stage (``pipeline.*`` rows).
+
+``--stream`` times the frames of one sequence in order through a
+:class:`~bendpath_ros.core.session.PerceptionSession` (as ``perceive`` and ``bag process``
+run them), so that whatever a session carries from frame to frame counts.  ``--baseline
+DIR`` runs the same frames through another checkout of the package (e.g. the previous
+release) in the same run, alternating passes with this one, and prints its figures beside
+this release's.  Both releases run in worker processes of the same kind (one thread, the
+frames read from one shared array), so their figures are comparable.
 """
 
 from __future__ import annotations
@@ -19,9 +27,13 @@ for _var in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS'):
 import argparse  # noqa: E402
 import importlib  # noqa: E402
 import importlib.util  # noqa: E402
+import json  # noqa: E402
+import subprocess  # noqa: E402
 import sys  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
 from collections.abc import Callable, Sequence  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
@@ -45,6 +57,15 @@ CPU time of the thread (time.thread_time) is reported beside it because it is mu
 inflated when other processes share the cores; the --scaling tables use CPU time.  The
 "best-of-repeat" column is the median over frames of each frame's fastest repeat (wall),
 the usual estimate of the uncontended cost.
+
+--stream: the frames of one sequence in order (the --images folder's frames sorted by
+name, or ycor-style <id>/rgb.jpg folders sorted by id; default a generated drive of
+--count frames), resized to 640x480, through a PerceptionSession (method auto) with
+stamps at --fps, as the perceive node runs them: median and p95 per stage (wall ms,
+SceneUnderstanding.timings_ms) and of the whole frame (CPU and wall ms).
+--baseline DIR adds the same figures of another checkout (e.g. the previous release:
+git worktree add /tmp/prev <ref>) measured in the same run, passes alternating, in
+the cold per-image mode (the 640x480 set, method auto) and in --stream.
 """
 
 SCALING_SIZES = ((320, 240), (640, 480), (1024, 576), (1280, 720), (1920, 1080))
@@ -64,6 +85,14 @@ def register(subparsers, name: str = 'bench', summary: str = '') -> None:
                    help='also time image sizes 320x240..1920x1080 and 100..5000 segments')
     p.add_argument('--geometry-only', action='store_true',
                    help='do not time bendpath_ros.core.pipeline.understand')
+    p.add_argument('--stream', action='store_true',
+                   help='time the frames of one sequence in order through a '
+                        'PerceptionSession (method auto) instead of the cold per-image mode')
+    p.add_argument('--fps', type=float, default=30.0,
+                   help='frame rate of the --stream stamps (default %(default)s)')
+    p.add_argument('--baseline', metavar='DIR',
+                   help='a checkout of another release, timed on the same frames in the '
+                        'same run (cold: the 640x480 set, method auto; and --stream)')
     p.add_argument('--json', metavar='FILE', help='also write the figures as JSON')
     p.set_defaults(func=run)
 
@@ -240,6 +269,143 @@ def time_size_scaling(repeat: int, count: int) -> list[dict]:
     return rows
 
 
+
+# --------------------------------------------------------------------------- releases
+
+# Runs in a worker process with one checkout first on sys.path; uses only API that every
+# release has (understand, PerceptionSession.process, timings_ms).  argv: frames.npy,
+# 'cold' | 'stream', fps.  Prints one JSON list: per frame CPU ms, wall ms, stage ms.
+_WORKER = r"""
+import json, sys, time
+import cv2
+import numpy as np
+cv2.setNumThreads(1)
+from bendpath_ros.core.pipeline import understand
+from bendpath_ros.core.session import PerceptionSession, SessionConfig
+frames = np.load(sys.argv[1], mmap_mode="r")
+stream, fps = sys.argv[2] == "stream", float(sys.argv[3])
+understand(np.ascontiguousarray(frames[0]), "auto")            # imports, caches
+session = PerceptionSession(config=SessionConfig(method="auto"))
+out = []
+for i in range(frames.shape[0]):
+    img = np.ascontiguousarray(frames[i])
+    c0, t0 = time.thread_time(), time.perf_counter()
+    scene = session.process(img, i / fps).scene if stream else understand(img, "auto")
+    cpu, wall = 1e3 * (time.thread_time() - c0), 1e3 * (time.perf_counter() - t0)
+    out.append({"cpu_ms": cpu, "wall_ms": wall,
+                "stages": {str(k): float(v) for k, v in (scene.timings_ms or {}).items()}})
+print(json.dumps(out))
+"""
+
+
+def _package_root() -> Path:
+    """Return the folder that holds this process's ``bendpath_ros`` package."""
+    import bendpath_ros
+    return Path(bendpath_ros.__file__).resolve().parent.parent
+
+
+def _worker_pass(root: Path, frames_file: Path, mode: str, fps: float) -> list[dict]:
+    """One pass over the frames in a worker process with ``root`` first on sys.path."""
+    env = {**os.environ, 'PYTHONPATH': str(root)}
+    proc = subprocess.run([sys.executable, '-P', '-c', _WORKER, str(frames_file), mode,
+                           str(fps)], env=env, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise RuntimeError(f'worker in {root} failed (exit {proc.returncode}): '
+                           f'{proc.stderr.strip().splitlines()[-1:]}')
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def compare_releases(frames: Sequence[np.ndarray], mode: str, repeat: int,
+                     baseline: str | Path | None, fps: float = 30.0) -> dict:
+    """Per-stage and whole-frame figures of this release (and of ``baseline``), same run.
+
+    ``mode`` is ``'cold'`` (each frame on its own, ``understand(image, 'auto')``) or
+    ``'stream'`` (the frames in order through one ``PerceptionSession``).  The passes of
+    the two releases alternate (this, baseline, this, ...), so a change of the machine's
+    load touches both.  Returns ``{'this': stats, 'baseline': stats or None}``, stats as
+    :func:`_release_stats`.
+    """
+    roots = {'this': _package_root()}
+    if baseline:
+        roots['baseline'] = Path(baseline).resolve()
+        if not (roots['baseline'] / 'bendpath_ros').is_dir():
+            raise ValueError(f'{baseline}: no bendpath_ros package there')
+    runs: dict[str, list[dict]] = {k: [] for k in roots}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / 'frames.npy'
+        np.save(path, np.stack([np.asarray(f, np.uint8) for f in frames]))
+        for _ in range(max(1, repeat)):
+            for name, root in roots.items():
+                runs[name].extend(_worker_pass(root, path, mode, fps))
+    return {'this': _release_stats(runs['this']),
+            'baseline': _release_stats(runs['baseline']) if 'baseline' in runs else None,
+            'mode': mode, 'frames': len(frames), 'repeat': max(1, repeat),
+            'baseline_dir': str(roots.get('baseline', ''))}
+
+
+def _release_stats(records: list[dict]) -> dict:
+    """Median / p95 of CPU and wall ms per frame and of each stage's wall ms."""
+    stages: dict[str, list[float]] = {}
+    for r in records:
+        for k, v in r['stages'].items():
+            stages.setdefault(k, []).append(v)
+    return {'total_cpu_ms': _stats([r['cpu_ms'] for r in records]),
+            'total_wall_ms': _stats([r['wall_ms'] for r in records]),
+            'stages_ms': {k: _stats(v) for k, v in stages.items()}}
+
+
+def sequence_frames(folder: str | None, count: int, seed: int = 0,
+                    size: tuple[int, int] = (640, 480)) -> list[np.ndarray]:
+    """Frames of one sequence in order, resized to ``size``.
+
+    ``folder``: its images sorted by name, or (ycor-dev layout) its ``<id>/rgb.jpg``
+    sorted by id; the first ``count``.  None: a generated drive of ``count`` frames
+    (:func:`~bendpath_ros.core.synthetic.generate_sequence`, seed ``seed``).
+    """
+    if folder is None:
+        from bendpath_ros.core.synthetic import generate_sequence
+        imgs = [s.image for s in generate_sequence(max(1, count), seed)]
+    else:
+        from bendpath_ros.cli.vp import list_images, read_image
+        paths = list_images([folder]) or sorted(Path(folder).glob('*/rgb.jpg'))
+        if not paths:
+            raise ValueError(f'{folder}: no images')
+        imgs = [read_image(p) for p in paths[:count]]
+    return [im if im.shape[1::-1] == size else
+            cv2.resize(im, size, interpolation=cv2.INTER_AREA) for im in imgs]
+
+
+def _fmt_releases(title: str, res: dict) -> str:
+    """Table of :func:`compare_releases`: this release, and the baseline beside it."""
+    this, base = res['this'], res['baseline']
+    head = '| stage | median ms | p95 ms |'
+    rule = '|---|---:|---:|'
+    if base is not None:
+        head += ' baseline median ms | baseline p95 ms |'
+        rule += '---:|---:|'
+    lines = [f'### {title}  ({res["frames"]} frames x {res["repeat"]}, 640x480, method '
+             f'auto, load average {os.getloadavg()[0]:.1f})', '']
+    if base is not None:
+        lines += [f'baseline: {res["baseline_dir"]} (same frames, passes alternating)', '']
+    lines += [head, rule]
+    names = list(this['stages_ms'])
+    if base is not None:
+        names += [k for k in base['stages_ms'] if k not in this['stages_ms']]
+    rows = [(f'stage {k} (wall)', this['stages_ms'].get(k),
+             None if base is None else base['stages_ms'].get(k)) for k in names]
+    rows += [('total (CPU)', this['total_cpu_ms'], base and base['total_cpu_ms']),
+             ('total (wall)', this['total_wall_ms'], base and base['total_wall_ms'])]
+
+    def cell(v):
+        return ' | ' if v is None else f' {v["median"]:.2f} | {v["p95"]:.2f} |'
+    for label, a, b in rows:
+        line = f'| {label} |' + cell(a)
+        if base is not None:
+            line += cell(b)
+        lines.append(line)
+    return '\n'.join(lines)
+
+
 # --------------------------------------------------------------------------- output
 
 def _fmt_table(title: str, res: dict) -> str:
@@ -264,6 +430,8 @@ def run(args) -> int:
     """Run ``bendpath bench``; return 0 on success."""
     cv2.setNumThreads(1)
     threads_note = {k: os.environ.get(k) for k in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS')}
+    if args.stream:
+        return _run_stream(args, threads_note)
     try:
         images = (real_images(args.images, args.count) if args.images
                   else generated_images(args.count))
@@ -289,6 +457,14 @@ def run(args) -> int:
         out_text.append(_fmt_table(label, res))
         if 'pipeline_error' in res:
             out_text.append(f'pipeline not timed: {res["pipeline_error"]}')
+    if args.baseline and understand is not None:
+        try:
+            cmp = compare_releases(std, 'cold', args.repeat, args.baseline)
+        except (ValueError, RuntimeError) as exc:
+            print(f'bendpath bench: {exc}', file=sys.stderr)
+            return 2
+        report['releases_cold'] = cmp
+        out_text.append(_fmt_releases('cold per image, this release and the baseline', cmp))
     if args.scaling:
         sizes = time_size_scaling(args.repeat, max(3, min(args.count, 9)))
         report['size_scaling'] = sizes
@@ -321,6 +497,24 @@ def run(args) -> int:
                 f'{r["corner_pairs_uncapped"]} |')
         out_text.append('\n'.join(rows))
     print('\n\n'.join(out_text))
+    if args.json and not write_json(args.json, report, 'bench'):
+        return 1
+    return 0
+
+
+def _run_stream(args, threads_note: dict) -> int:
+    """``bendpath bench --stream``: one sequence in order through a PerceptionSession."""
+    try:
+        frames = sequence_frames(args.images, args.count)
+        res = compare_releases(frames, 'stream', args.repeat, args.baseline, args.fps)
+    except (ValueError, RuntimeError) as exc:
+        print(f'bendpath bench: {exc}', file=sys.stderr)
+        return 2
+    source = args.images or f'generated drive of {args.count} frames'
+    print(f'# bendpath bench --stream ({source}; OpenCV {cv2.__version__}; 1 thread)\n')
+    print(_fmt_releases(f'stream at {args.fps:g} Hz', res))
+    report = {'threads': threads_note, 'opencv': cv2.__version__, 'source': source,
+              'stream': res}
     if args.json and not write_json(args.json, report, 'bench'):
         return 1
     return 0
