@@ -76,7 +76,9 @@ def register(subparsers, name: str = 'bench', summary: str = '') -> None:
     """Add the ``bench`` subcommand to ``subparsers``."""
     p = subparsers.add_parser(name, help=summary, description=DESCRIPTION,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('--images', metavar='DIR', help='folder of real images (default: generated)')
+    p.add_argument('--images', metavar='DIR',
+                   help='folder of real images, or of <id>/rgb.jpg folders (default: '
+                        'generated)')
     p.add_argument('--count', type=int, default=24,
                    help='generated images / at most this many real ones (default %(default)s)')
     p.add_argument('--repeat', type=int, default=3,
@@ -114,10 +116,13 @@ def generated_images(count: int, width: int = 640, height: int = 480) -> list[np
 
 
 def real_images(folder: str, count: int) -> list[np.ndarray]:
-    """Up to ``count`` images of ``folder`` (sorted); raise ValueError if there are none."""
+    """Up to ``count`` images of ``folder`` (sorted), or of its ``<id>/rgb.jpg`` (ycor-dev).
+
+    Raises ValueError if there are none.
+    """
     from bendpath_ros.cli.vp import list_images, read_image
 
-    paths = list_images([folder])[:count]
+    paths = (list_images([folder]) or sorted(Path(folder).glob('*/rgb.jpg')))[:count]
     if not paths:
         raise ValueError(f'{folder}: no images')
     return [read_image(p) for p in paths]
