@@ -368,17 +368,29 @@ def _step_maps(score: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.nd
     np.cumsum(padded, axis=1, dtype=np.float32, out=cs[:, 1:])
     inv_k = np.float32(1.0 / k)
 
-    def part(a: int) -> np.ndarray:        # cs[:, x + pad + a] for the columns x of the image
-        return cs[:, pad + a:pad + a + w]
+    def part(a: int) -> np.ndarray:        # cs[:, x + pad + a] for x = 0..w (w + 1 columns)
+        return cs[:, pad + a:pad + a + w + 1]
     mid, ahead, behind = part(0), part(k), part(-k)
     after = (ahead - mid) * inv_k          # score[x : x+k]
     before = (mid - behind) * inv_k        # score[x-k : x]
-    left = np.where((after > 0) & (before < 0), after - before, np.float32(0.0))
-    one, one_k, one_mk = part(1), part(1 + k), part(1 - k)
-    inside_r = (one - one_mk) * inv_k      # score[x-k+1 : x+1]
-    outside_r = (one_k - one) * inv_k      # score[x+1 : x+1+k]
-    right = np.where((inside_r > 0) & (outside_r < 0), inside_r - outside_r, np.float32(0.0))
+    # the right edge's inside score[x-k+1 : x+1] is ``before`` one column on, its outside
+    # score[x+1 : x+1+k] ``after`` one column on (the same sums, so computed once)
+    left = _gated_step(after[:, :w], before[:, :w])
+    right = _gated_step(before[:, 1:], after[:, 1:])
     return left, right, cs[:, pad:pad + w + 1]
+
+
+def _gated_step(inside: np.ndarray, outside: np.ndarray) -> np.ndarray:
+    """``inside - outside`` where ``inside > 0 > outside``, else +0.0 (float32).
+
+    A multiplication by the condition (a few times faster than ``np.where``); adding +0.0
+    turns the -0.0 of a negative difference outside the condition into +0.0, so the values
+    are those of ``np.where(cond, inside - outside, 0)`` bit for bit.
+    """
+    out = inside - outside
+    out *= (inside > 0) & (outside < 0)
+    out += np.float32(0.0)
+    return out
 
 
 def _subpixel(resp: np.ndarray, i: int) -> float:
