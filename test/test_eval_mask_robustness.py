@@ -117,3 +117,13 @@ def test_the_command_line_writes_the_records(tiny, tmp_path, capsys):
     data = json.loads(out.read_text())
     assert [r['id'] for r in data['records']] == list(IDS[:3])
     assert main([str(tmp_path / 'missing')]) == 2
+
+
+def test_help_prints(capsys):
+    """--help formats every option's help (a bare % in one made argparse raise)."""
+    from bendpath_ros.evaluation.mask_robustness import main as robustness_main
+
+    with pytest.raises(SystemExit) as stop:
+        robustness_main(['--help'])
+    assert stop.value.code == 0
+    assert 'hood cut 15%' in capsys.readouterr().out

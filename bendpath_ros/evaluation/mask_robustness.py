@@ -453,7 +453,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument('--frames', default='all', choices=('all', 'dev', 'held-out'),
                     help='run only the development or held-out sequences (default all)')
     ap.add_argument('--variants', default='all',
-                    help="'all', 'none' or comma-separated names of " + ', '.join(VARIANTS))
+                    help=("'all', 'none' or comma-separated names of "
+                          + ', '.join(VARIANTS)).replace('%', '%%'))  # argparse formats help
     ap.add_argument('--limit', type=int, help='every k-th frame so that about N frames run')
     ap.add_argument('--json', metavar='OUT', help='write the per-frame records')
     args = ap.parse_args(argv)
