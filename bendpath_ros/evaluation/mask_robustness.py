@@ -195,27 +195,19 @@ def camera_variant(name: str, shape: tuple[int, int]
 def run_methods(image: np.ndarray, names: Sequence[str], config=None) -> tuple[dict, dict]:
     """Run the pipeline methods ``names`` on ``image``: ``({name: result}, {name: ms})``.
 
-    ``auto`` is :func:`~bendpath_ros.core.fusion.fuse` of the forest and bending results
-    (what ``understand(image, 'auto')`` computes with the default configuration), so the
-    two are computed once when all three are asked for.  ``config`` is a
-    :class:`~bendpath_ros.core.pipeline.PipelineConfig` (default: the defaults).
+    Each is ``understand(image, name, config)``; ``auto`` is run as such, not re-fused
+    from the other two: it detects the frame's segments once and hands them to both
+    methods, so its forest half is not the ``forest`` method's own result.  ``config`` is
+    a :class:`~bendpath_ros.core.pipeline.PipelineConfig` (default: the defaults).
     """
-    from bendpath_ros.core.fusion import FusionConfig, fuse
     from bendpath_ros.core.pipeline import understand
 
     out, ms = {}, {}
-    need = set(names) | ({'forest', 'bending'} if 'auto' in names else set())
-    for n in ('forest', 'bending'):
-        if n in need:
-            t0 = time.perf_counter()
-            out[n] = understand(image, method=n, config=config)
-            ms[n] = (time.perf_counter() - t0) * 1e3
-    if 'auto' in names:
+    for n in names:
         t0 = time.perf_counter()
-        out['auto'] = fuse(out['forest'], out['bending'],
-                           getattr(config, 'fusion', None) or FusionConfig())
-        ms['auto'] = ms['forest'] + ms['bending'] + (time.perf_counter() - t0) * 1e3
-    return {n: out[n] for n in names}, {n: ms[n] for n in names}
+        out[n] = understand(image, method=n, config=config)
+        ms[n] = (time.perf_counter() - t0) * 1e3
+    return out, ms
 
 
 def _path(labels: np.ndarray) -> np.ndarray:
