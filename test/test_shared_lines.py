@@ -1,14 +1,17 @@
-"""One line detection per frame: every stage of ``auto`` reads the same segments.
+"""Line detections per frame of ``auto``, counted; with ``share_lines`` every stage reads one.
 
 The detector is counted by wrapping :func:`bendpath_ros.core.lines._detector` (the one
 place every caller of :func:`~bendpath_ros.core.lines.detect_segments` gets its LSD from).
 """
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from bendpath_ros.core import lines as lines_module
 from bendpath_ros.core.forest import understand_forest
+from bendpath_ros.core.fusion import FusionConfig
 from bendpath_ros.core.pipeline import PipelineConfig, understand, understand_bending
 from bendpath_ros.core.synthetic import random_spec, render_scene
 
@@ -53,29 +56,58 @@ def _far_band_rows(res, shape, cfg):
     return max(y1 - y0, 8)
 
 
-def test_auto_detects_the_full_frame_once(detections):
-    """One detection of the whole frame; the only other one is the far band's crop."""
-    cfg = PipelineConfig()
-    boards = bands = 0
+def _calls(detections, cfg):
+    """Per generated frame: (full-frame calls, other calls, result)."""
+    out = []
     for img in _frames():
         before = len(detections)
         res = understand(img, 'auto', cfg)
         calls = detections[before:]
-        full = [c for c in calls if c == img.shape[:2]]
+        out.append(([c for c in calls if c == img.shape[:2]],
+                    [c for c in calls if c != img.shape[:2]], res, img.shape))
+    return out
+
+
+def _check_band(band, res, shape, cfg):
+    """Check that a band call is the far band's crop: full width, its rows, not the frame."""
+    assert res.details['bending']['board_planes']
+    assert band[1] == shape[1]
+    assert band[0] <= _far_band_rows(res, shape, cfg) < shape[0]
+
+
+def _shared(**kw):
+    return replace(PipelineConfig(), fusion=FusionConfig(share_lines=True, **kw))
+
+
+def test_auto_with_shared_lines_detects_the_frame_once(detections):
+    """share_lines: one detection of the whole frame; the only other is the far band's crop."""
+    cfg = _shared()
+    boards = bands = 0
+    for full, other, res, shape in _calls(detections, cfg):
         assert len(full) == 1, f'{len(full)} full-frame line detections'
-        band = [c for c in calls if c != img.shape[:2]]
-        assert len(band) <= 1
-        has_planes = bool(res.details['bending'] and res.details['bending']['board_planes'])
-        boards += has_planes
-        if band:
-            # the full-resolution look at the far boards: a crop of the band of rows
-            # around the near plane's far end, never the whole frame again
-            assert has_planes
-            assert band[0][1] == img.shape[1]
-            assert band[0][0] <= _far_band_rows(res, img.shape, cfg) < img.shape[0]
+        assert len(other) <= 1
+        boards += bool(res.details['bending']['board_planes'])
+        for band in other:
+            _check_band(band, res, shape, cfg)
             bands += 1
     assert boards >= 2, 'the frames must exercise the board-plane cues'
     assert bands >= 1, 'the frames must exercise the far band'
+
+
+def test_auto_by_default_detects_once_per_scale(detections):
+    """Default: the frame once (bending), the forest's working image once, the far band."""
+    cfg = PipelineConfig()
+    work = None
+    for full, other, res, shape in _calls(detections, cfg):
+        w = cfg.forest.work_width
+        work = (int(round(shape[0] * w / shape[1])), w)
+        assert len(full) == 1
+        assert other.count(work) == 1, 'the forest detects once on its working image'
+        rest = [c for c in other if c != work]
+        assert len(rest) <= 1
+        for band in rest:
+            _check_band(band, res, shape, cfg)
+    assert work is not None
 
 
 def test_every_stage_sees_the_shared_segments(monkeypatch):
@@ -95,7 +127,7 @@ def test_every_stage_sees_the_shared_segments(monkeypatch):
 
     monkeypatch.setitem(pipeline.METHODS, 'bending', bending)
     monkeypatch.setattr(fusion, 'understand_forest', forest)
-    cfg = PipelineConfig()
+    cfg = _shared()
     img = render_scene(random_spec(7001)).image
     res = understand(img, 'auto', cfg)
     shared = seen['bending']

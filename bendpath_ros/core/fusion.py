@@ -150,6 +150,12 @@ class FusionConfig:
         'description': "the bending result's outline far plane (the tracked path whose width "
                        'profile decided the slope) is path in the auto mask wherever the '
                        'bending mask is, whatever the vote there'})
+    share_lines: bool = field(default=False, metadata={
+        'description': 'detect the line segments once, at the bending resolution (lines), '
+                       'and give the forest method its view of them instead of its own '
+                       'detection on the working image (one detection a frame, a few ms '
+                       'less; the forest loses the coarse-scale edges only its own '
+                       'detection finds, docs/experiments.md "Speed, session 11")'})
     surface_min_agreement: float = field(default=0.5, metadata={
         'description': 'a surface stays in the auto result when at least this fraction of its '
                        'polygon agrees with the fused mask (path pixels under a floor, bending '
@@ -370,19 +376,21 @@ def understand_auto(image: np.ndarray, config) -> SceneUnderstanding:
     Otherwise (always with the default gate of 1) the bending method runs on the pipeline
     config and both are fused.
 
-    With the default gate both methods run on every frame, so the line segments are
-    detected once (``config.lines``, the bending method's resolution) and both read them:
-    the forest method its view at its working resolution
+    Each method detects its own line segments at its own scale: the bending method on
+    the frame (``config.lines``: its far, thin boards and rails need the resolution), the
+    forest method on its small working image (its road edges and trunks are coarse-scale
+    edges that the finer detection breaks into texture-sized pieces).  With
+    ``FusionConfig.share_lines`` (and the default gate, so both run) the segments are
+    detected once at the bending resolution and both read them: the forest method its
+    view at its working resolution
     (:func:`~bendpath_ros.core.forest.understand.understand_forest`, ``segments=``), the
-    bending method all of them.  The detection's time is ``timings_ms['lines']``.  With a
-    gate below 1 the forest method detects on its small working image (the cheap path
-    the gate is for) and the bending method, when it runs, on its own.
+    bending method all of them; the detection's time is then ``timings_ms['lines']``.
     """
     fcfg, ucfg = _configs(config)
     segments = None
     line_cfg = getattr(config, 'lines', None)
-    if (ucfg.bending_gate >= 1.0 and 'bending' in METHODS and line_cfg is not None
-            and takes_segments(METHODS['bending'])):
+    if (ucfg.share_lines and ucfg.bending_gate >= 1.0 and 'bending' in METHODS
+            and line_cfg is not None and takes_segments(METHODS['bending'])):
         # Both methods run: the frame's segments are detected once, at the bending
         # method's resolution (its far, thin structures need it), and every stage of both
         # methods reads them (the forest method takes its view of them, filtered at its
