@@ -196,9 +196,9 @@ def run_methods(image: np.ndarray, names: Sequence[str], config=None) -> tuple[d
     """Run the pipeline methods ``names`` on ``image``: ``({name: result}, {name: ms})``.
 
     Each is ``understand(image, name, config)``; ``auto`` is run as such, not re-fused
-    from the other two: it detects the frame's segments once and hands them to both
-    methods, so its forest half is not the ``forest`` method's own result.  ``config`` is
-    a :class:`~bendpath_ros.core.pipeline.PipelineConfig` (default: the defaults).
+    from the other two (with ``FusionConfig.share_lines`` its forest half reads the
+    bending detection, so it is not the ``forest`` method's own result).  ``config`` is a
+    :class:`~bendpath_ros.core.pipeline.PipelineConfig` (default: the defaults).
     """
     from bendpath_ros.core.pipeline import understand
 
