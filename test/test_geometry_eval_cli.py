@@ -109,7 +109,9 @@ def test_bench_stream_times_a_sequence_beside_a_baseline(tmp_path, capsys):
         st = rep[side]
         assert st['total_cpu_ms']['median'] > 0
         assert st['total_wall_ms']['p95'] >= st['total_wall_ms']['median']
-        assert 'lines' in st['stages_ms'] and 'fusion' in st['stages_ms']
+        # each frame's best pass is at most its CPU time in any pass
+        assert st['best_cpu_ms']['median'] <= st['total_cpu_ms']['p95']
+        assert 'bending.lines' in st['stages_ms'] and 'fusion' in st['stages_ms']
     text = capsys.readouterr().out
     assert 'baseline median ms' in text and 'total (CPU)' in text
     assert main(['bench', '--stream', '--count', '2', '--baseline',

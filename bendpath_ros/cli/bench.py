@@ -342,19 +342,29 @@ def compare_releases(frames: Sequence[np.ndarray], mode: str, repeat: int,
         for _ in range(max(1, repeat)):
             for name, root in roots.items():
                 runs[name].extend(_worker_pass(root, path, mode, fps))
-    return {'this': _release_stats(runs['this']),
-            'baseline': _release_stats(runs['baseline']) if 'baseline' in runs else None,
+    n = len(frames)
+    return {'this': _release_stats(runs['this'], n),
+            'baseline': _release_stats(runs['baseline'], n) if 'baseline' in runs else None,
             'mode': mode, 'frames': len(frames), 'repeat': max(1, repeat),
             'baseline_dir': str(roots.get('baseline', ''))}
 
 
-def _release_stats(records: list[dict]) -> dict:
-    """Median / p95 of CPU and wall ms per frame and of each stage's wall ms."""
+def _release_stats(records: list[dict], n_frames: int) -> dict:
+    """Median / p95 of CPU and wall ms per frame and of each stage's wall ms.
+
+    ``records`` are the passes one after the other (``n_frames`` each); ``best_cpu_ms`` is
+    the median / p95 over the frames of each frame's smallest CPU time over the passes,
+    the figure least touched by other processes' load (a frame's own cost is the same in
+    every pass; in a stream, the same frame at the same place of the sequence).
+    """
     stages: dict[str, list[float]] = {}
     for r in records:
         for k, v in r['stages'].items():
             stages.setdefault(k, []).append(v)
-    return {'total_cpu_ms': _stats([r['cpu_ms'] for r in records]),
+    cpu = np.array([r['cpu_ms'] for r in records], np.float64)
+    best = cpu.reshape(-1, n_frames).min(axis=0) if n_frames else cpu
+    return {'total_cpu_ms': _stats(cpu),
+            'best_cpu_ms': _stats(best),
             'total_wall_ms': _stats([r['wall_ms'] for r in records]),
             'stages_ms': {k: _stats(v) for k, v in stages.items()}}
 
@@ -399,6 +409,8 @@ def _fmt_releases(title: str, res: dict) -> str:
     rows = [(f'stage {k} (wall)', this['stages_ms'].get(k),
              None if base is None else base['stages_ms'].get(k)) for k in names]
     rows += [('total (CPU)', this['total_cpu_ms'], base and base['total_cpu_ms']),
+             ('total (CPU, best of the passes per frame)', this['best_cpu_ms'],
+              base and base['best_cpu_ms']),
              ('total (wall)', this['total_wall_ms'], base and base['total_wall_ms'])]
 
     def cell(v):
