@@ -604,7 +604,7 @@ fusion:
   bending_gate: 1.0
   # the bending result's outline far plane (the tracked path whose width profile decided the slope) is path in the auto mask wherever the bending mask is, whatever the vote there
   outline_far_plane: true
-  # detect the line segments once, at the bending resolution (lines), and give the forest method its view of them instead of its own detection on the working image (one detection a frame, a few ms less; the forest loses the coarse-scale edges only its own detection finds, docs/experiments.md "Speed, session 11")
+  # detect the line segments once, at the bending resolution (lines), and give the forest method its view of them instead of its own detection on the working image (one full-frame detection, a few ms less; the forest loses the coarse-scale edges only its own detection finds, docs/experiments.md "Speed, session 11")
   share_lines: false
   # a surface stays in the auto result when at least this fraction of its polygon agrees with the fused mask (path pixels under a floor, bending or road surface, no path under a side or overhead one); 0 keeps all [0.0, 1.0]
   surface_min_agreement: 0.5

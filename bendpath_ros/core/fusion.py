@@ -153,7 +153,7 @@ class FusionConfig:
     share_lines: bool = field(default=False, metadata={
         'description': 'detect the line segments once, at the bending resolution (lines), '
                        'and give the forest method its view of them instead of its own '
-                       'detection on the working image (one detection a frame, a few ms '
+                       'detection on the working image (one full-frame detection, a few ms '
                        'less; the forest loses the coarse-scale edges only its own '
                        'detection finds, docs/experiments.md "Speed, session 11")'})
     surface_min_agreement: float = field(default=0.5, metadata={
