@@ -17,7 +17,7 @@ from bendpath_ros.core.synthetic import random_spec, render_scene
 
 
 class _Counting:
-    """A detector wrapper that records the outputs of every ``detect`` call."""
+    """A detector wrapper that records the shape of the image of every ``detect`` call."""
 
     def __init__(self, det, log):
         self._det, self._log = det, log
