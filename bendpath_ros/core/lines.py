@@ -44,9 +44,8 @@ class LineConfig:
     sub-pixel re-fit of the ``refine_segments`` longest on the full-resolution image
     (only when the image was reduced; :func:`refine_segments`).
 
-    Measured on yud-dev (``bendpath eval-vp --max-side S``, 51 images, AA@5 of the
-    vanishing points / median CPU ms of lines + VPs, loaded machine): 192 -> 0.74 / 9,
-    256 -> 0.78 / 10, 320 -> 0.79 / 13, 480 -> 0.78 / 21; without the re-fit 256 -> 0.74.
+    The default working side (256) and the re-fit were chosen on yud-dev's vanishing point
+    accuracy against time (docs/experiments.md, "Moved from the code").
     """
 
     lambda_l: float = field(default=1.0, metadata={

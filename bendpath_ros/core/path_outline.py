@@ -516,10 +516,7 @@ def _track_start(score: np.ndarray, near: EdgePlane, cfg: OutlineConfig) -> _Tra
     # between transverse planks (up to ``gap_rows`` rows) without moving the outline.  The
     # first row's path run is taken from it too: the nearest board end can lie on a gap,
     # whose raw row holds only a sliver of path (then no track started, or one far too
-    # narrow).  Measured on the 1200 frames of bending_slope: 617 instead of 615 sloped
-    # frames right, 329 instead of 330 flat ones kept flat (a -11.8 deg down-slope no
-    # longer read as +15 deg, a down-slope and an up-slope that were horizontal now right;
-    # an up-slope now a crest, a flat frame now +2.5 deg).
+    # narrow; docs/experiments.md, "Path outline, moved from the code").
     closed = cv2.morphologyEx(band, cv2.MORPH_CLOSE, np.ones((int(cfg.gap_rows), 1), np.uint8))
     start = _start_interval(closed[-1], near, y0)      # closed[-1] is row y0
     if start is None:
@@ -860,9 +857,7 @@ def fit_width_profile(track: PathTrack, vp: np.ndarray, vp2: np.ndarray, f: floa
     # profile cannot measure it; kept moderate so the node's smoothing does not carry a
     # false one far); a shorter one gives no slope (a track that ran into rails or
     # background at a down-slope's end looks the same), as does a vanishing row that
-    # disagrees with the hinge.  Measured on random_spec(7000.. / 9000.. / 11000.. /
-    # 13000..): against the rise from short_far_rows on, opposite-sign verdicts 12 instead
-    # of 14, flat frames kept flat +0.07 summed over the four banks, sign right -0.035.
+    # disagrees with the hinge (docs/experiments.md, "Path outline, moved from the code").
     cap = float(max_abs_slope_rad)
     g = 0.0
     if b2 <= 0 and hinge > 0 and far_rows >= cfg.min_far_rows:
@@ -948,10 +943,7 @@ def _wide_path_above_end(track: PathTrack, score: np.ndarray) -> float:
     and 0.3 of the end width (5-15 px) wide, so thin structures (fence rails and ropes
     converging over a crest, 1-2 rows) drop out and a path that bends on sideways stays: far
     away it is a strip only a few rows tall (the depth extent of its width), which a disc
-    of the same width removed.  Measured (``bending_slope`` harness, 800 frames of seeds
-    7000-13000): with the rectangle ``crest_min_drop_frac`` could go from 0.104 to 0.085
-    (+6 sloped frames right, one flat frame fewer kept flat); with the disc the same change
-    cost 3 flat frames of seeds 7000-9000 alone to false crests at far bends.
+    of the same width would remove, making far bends look like crests.
     """
     h, w = score.shape
     y_end = int(track.rows[-1])
@@ -1002,15 +994,14 @@ def outline_slope(image: np.ndarray, near: EdgePlane, vp2: np.ndarray,
     With :attr:`OutlineConfig.track_mode` ``'both'`` (default) the edges are tracked row by
     row first; a clear profile from that track stands.  Otherwise (no clear profile, or a
     crest) they are tracked again by dynamic programming, each track with its own verdict
-    (profile fit, crest test), combined by :func:`combine_verdicts` (measured on seeds
-    7000-13000: the same sloped frames right as always running both, 6 ms less per plank
-    frame).  There a crest is first dropped when the other track measured the path
+    (profile fit, crest test), combined by :func:`combine_verdicts` (the DP only where
+    the row tracker is not clear: as many slopes right as always running both, at less
+    cost).  There a crest is first dropped when the other track measured the path
     beyond it (:attr:`OutlineConfig.veto_min` rows more than ``veto_rows`` above its end:
     a bend the other tracker followed).  Then: one deciding verdict is taken; two of the
-    same sign give the DP one (its edges are the more accurate: median abs. error 1.1-1.5
-    instead of 1.4-1.9 deg on the generated frames); opposite signs give the crest if just
-    one is a crest (measured on the 800 frames of seeds 7000-13000: three such frames, the
-    crest right in all), else horizontal.
+    same sign give the DP one (its edges are the more accurate); opposite signs give the
+    crest if just one is a crest, else horizontal.  The measurements behind these choices
+    are in ``docs/experiments.md`` ("Path outline, moved from the code").
 
     Parameters
     ----------

@@ -144,9 +144,7 @@ class PipelineConfig:
     ``lines`` defaults to a finer working resolution than :class:`LineConfig` itself
     (``max_side=640``, ``lsd_scale=0.8`` instead of 256 / 0.4): the bending stages live on
     far, thin structures (boards and edges of a sloped section, fence rails beyond a
-    crest).  Measured on 100 generated frames (``random_spec(7000 + i)``): slope sign right
-    on 0.44 instead of 0.37 of the frames with abs. slope > 3 deg, median abs. error 5.8
-    instead of 6.9 deg, path IoU 0.81 instead of 0.83, 31 instead of 16 ms per frame.
+    crest), which the coarser default loses (docs/experiments.md, "Moved from the code").
     """
 
     lines: LineConfig = field(default_factory=lambda: LineConfig(max_side=640, lsd_scale=0.8),
@@ -475,13 +473,11 @@ def _post_slope(image: np.ndarray, near: EdgePlane, outline: OutlineSlope | None
 
     The post ratios are only as good as the horizon row they are measured from.  Two
     estimates of it must agree: the vanishing row of the outline's near width line (many
-    rows; median error 1.6 px on the generated frames, but 14 px at the 90th percentile)
-    and the board plane's vanishing point row (4.6 px median).  Without an outline
-    profile, or when they differ by more than ``PostConfig.horizon_agree_frac`` of the
-    image height, there is no verdict.  Measured while choosing it (six banks of 200
-    generated frames and two held-out banks, a first version of the post detector): the
-    two flat frames the stage then broke had the two rows 18 and 148 px apart, the seven
-    sloped frames it fixed 0.3-16.7 px.  The focal length is the outline's prior.
+    rows, but with a long tail of errors) and the board plane's vanishing point row.
+    Without an outline profile, or when they differ by more than
+    ``PostConfig.horizon_agree_frac`` of the image height, there is no verdict (where the
+    two disagree, the posts broke flat frames; docs/experiments.md, "Moved from the
+    code").  The focal length is the outline's prior.
     """
     h, w = int(image.shape[0]), int(image.shape[1])
     near_row = _agreed_horizon_row(near, outline, cfg.posts.horizon_agree_frac * h)

@@ -23,17 +23,15 @@ intrinsics-free estimator built from well-known pieces:
    within ``max_vertical_tilt_deg`` of the image vertical are rejected (a ground robot's
    camera is not tilted by more than that) and the others are softly down-weighted by
    their tilt (``vertical_prior``), which keeps VP3 upright in scenes without Manhattan
-   structure (on ycor-dev forest frames the 90th percentile of the VP3 tilt drops from
-   29 to 19 degrees, yud-dev accuracy is unchanged).
+   structure (forest frames) without costing accuracy on Manhattan ones.
 5. **Refinement** -- each point is re-estimated by least squares on its inliers
    (homogeneous, smallest eigenvector of ``sum w l l^T`` with unit-normal lines and IRLS
    weights ``length / |m - v|^2`` so the residual is the sine of the angle), a few times;
    a point with too few inliers is re-completed from the other two.
 
-A 1-D search over the focal length (principal point at the centre) was considered and
-measured: handing the estimator the true focal length (+-5 %) instead changes yud-dev
-AA@3/5/10 by less than 0.01, so the focal length is not what limits accuracy here; the
-precision of the segments is (hence the sub-pixel re-fit in :mod:`.lines`).
+No 1-D search over the focal length (principal point at the centre): the focal length
+is not what limits the accuracy here, the precision of the segments is (hence the
+sub-pixel re-fit in :mod:`.lines`; docs/experiments.md, "Moved from the code").
 
 Roles: VP3 is the point whose direction (with the estimated focal length) is closest to
 the image vertical, MVP the one of the other two closest to the image centre (with the
