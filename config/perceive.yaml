@@ -41,6 +41,10 @@
     mask_smoothing_tau: 0.0
     # a change of the published Table 3 motion needs this many consecutive frames with evidence for the new motion; the moving average then restarts from them (0 or 1 = off: every frame is averaged in at once) [0, 20]
     persist_frames: 0
+    # detect a static bottom region (a vehicle hood) over the stream and keep it out of the path and the colour seed
+    static_region: true
+    # a gap between frames longer than this restarts the static region, s [0.0, 3600.0]
+    static_max_gap: 5.0
     # publish bendpath/overlay (bgr8 labels over the image)
     publish_overlay: true
     # overlay: weight of the label colours [0.0, 1.0]

@@ -235,7 +235,9 @@ def geometric_seed(shape: tuple[int, int], polygon: np.ndarray, horizon_y: float
         Each row keeps a window of ``core`` times the polygon's span on that row, centred
         on the span (the path's edges and the verge beside them stay out).
     exclude : (H, W) bool, optional
-        Pixels that must not seed (e.g. a :class:`StaticRegion`).
+        Pixels that must not seed (e.g. a :class:`StaticRegion`).  The frame's bottom is
+        then the lowest row on which they cover less than half of the polygon's span:
+        ``rows`` are fractions of the distance from the horizon to it.
     green : (H, W) float, optional
         Greenness (:func:`excess_green`); with ``candidates > 1`` the window slides across
         the span to ``candidates`` positions and the least green one (median, plus
@@ -257,11 +259,21 @@ def geometric_seed(shape: tuple[int, int], polygon: np.ndarray, horizon_y: float
     poly = np.asarray(polygon, float)
     if poly.ndim == 2 and len(poly) >= 3 and np.isfinite(poly).all():
         cv2.fillPoly(inside, [np.round(poly).astype(np.int32)], 1)
-    if exclude is not None:
-        inside[np.asarray(exclude, bool)] = 0
     y0 = float(np.clip(horizon_y, 0, h - 1))
-    r0 = int(np.ceil(y0 + rows[0] * (h - y0)))
-    r1 = max(int(np.ceil(y0 + rows[1] * (h - y0))), r0 + 1)
+    bottom = h
+    if exclude is not None:
+        ex = np.asarray(exclude, bool)
+        # the visible ground ends where the excluded part (a hood) covers most of the
+        # polygon's rows: the band is placed between the horizon and that row, as on the
+        # same frame with the hood cut away
+        span = np.count_nonzero(inside, axis=1)
+        inside[ex] = 0
+        seen = np.flatnonzero((span > 0) & (2 * np.count_nonzero(inside, axis=1) >= span))
+        seen = seen[seen > y0]
+        if len(seen):
+            bottom = int(seen[-1]) + 1
+    r0 = int(np.ceil(y0 + rows[0] * (bottom - y0)))
+    r1 = max(int(np.ceil(y0 + rows[1] * (bottom - y0))), r0 + 1)
     seed = np.zeros((h, w), bool)
     band = inside[r0:r1].astype(bool)
     if not band.any():
@@ -298,12 +310,28 @@ class StaticConfig:
         'description': 'working size (W, H) of the change statistics'})
     min_frames: int = field(default=8, metadata={
         'description': 'frames before any pixel can be static', 'range': (2, 10 ** 6)})
-    max_change: float = field(default=3.0, metadata={
+    max_change: float = field(default=1.5, metadata={
         'description': 'mean absolute grey change per frame (levels) below which a pixel '
                        'is static', 'range': (0.0, 255.0)})
-    min_scene_change: float = field(default=6.0, metadata={
-        'description': 'the median change of the frame must reach this (levels) for the '
-                       'frame to count: a standing robot shows no static region',
+    min_scene_change: float = field(default=8.0, metadata={
+        'description': 'the 90th percentile of the change in the lower half of the frame '
+                       'must reach this (levels) for the frame to count: the ground next '
+                       'to a moving vehicle changes, a standing robot shows no static region',
+        'range': (0.0, 255.0)})
+    min_width: int = field(default=3, metadata={
+        'description': 'static parts thinner than this (cells of the working size) are '
+                       'dropped (a morphological opening): the edges of a straight path do '
+                       'not move while driving straight, a vehicle part is a blob',
+        'range': (1, 64)})
+    bottom_only: bool = field(default=True, metadata={
+        'description': 'keep only the static parts connected to the bottom row (a hood, '
+                       'a bumper; not a uniform sky)'})
+    max_fraction: float = field(default=0.4, metadata={
+        'description': 'a static region larger than this share of the frame is no vehicle '
+                       'part (a textureless view): none is reported', 'range': (0.0, 1.0)})
+    cut_change: float = field(default=10.0, metadata={
+        'description': 'a frame whose static region changed by more than this (median, '
+                       'levels) is a cut -- another camera or mount: the statistics restart',
         'range': (0.0, 255.0)})
 
 
@@ -312,32 +340,85 @@ class StaticRegion:
 
     Feed every frame to :meth:`update`; :attr:`mask` is the static region at the size of
     the last frame (all False until ``min_frames`` moving frames were seen).  Only frames
-    in which the scene moves (median change at least ``min_scene_change``) count, so a
-    standing robot does not turn its whole view static.
+    in which the scene moves (the ground in the lower half changes: its 90th percentile of
+    change at least ``min_scene_change``) count, so a standing robot does not turn its view
+    static.  A pixel is static when its mean change per counted frame is below
+    ``max_change``; parts thinner than ``min_width`` cells are dropped (the edges of a
+    straight path stay in place while driving straight); with ``bottom_only`` the region is
+    the static parts connected to the bottom row (a vehicle part enters the view from
+    below; a uniform sky is static too but no part of the vehicle); a region larger than
+    ``max_fraction`` of the frame is none.  The statistics restart on :meth:`reset`, on a
+    change of the image size, and at a cut: a frame in which the static region itself
+    changed by more than ``cut_change`` (the camera was moved or switched).
     """
 
     def __init__(self, config: StaticConfig | None = None) -> None:
         self.config = config or StaticConfig()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every frame seen (the next frame starts a new stream)."""
         self._prev: np.ndarray | None = None
         self._sum: np.ndarray | None = None
         self._n = 0
         self._shape: tuple[int, int] | None = None
+        self._small: np.ndarray | None = None
 
     def update(self, image: np.ndarray) -> np.ndarray:
-        """Add one frame (grey or BGR); return :attr:`mask`."""
-        grey = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-        shape = grey.shape[:2]
+        """Add one frame (grey, BGR or BGRA); return :attr:`mask`.
+
+        Other dtypes than uint8 are scaled by 255 / max, as the pipeline scales them.
+        """
+        img = np.asarray(image)
+        if img.ndim == 3 and img.shape[2] == 1:
+            img = img[:, :, 0]
+        if img.dtype != np.uint8:
+            f = np.nan_to_num(img.astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
+            hi = float(f.max()) if f.size else 0.0
+            img = (f * (255.0 / hi)).clip(0, 255).astype(np.uint8) if hi > 0 else \
+                f.astype(np.uint8)
+        if img.ndim == 3:
+            img = cv2.cvtColor(np.ascontiguousarray(img[:, :, :3]), cv2.COLOR_BGR2GRAY)
+        shape = img.shape[:2]
         if shape != self._shape:
-            self._prev, self._sum, self._n, self._shape = None, None, 0, shape
-        small = cv2.resize(grey, self.config.size, interpolation=cv2.INTER_AREA
+            self.reset()
+            self._shape = shape
+        small = cv2.resize(img, self.config.size, interpolation=cv2.INTER_AREA
                            ).astype(np.float32)
         if self._prev is not None:
             change = np.abs(small - self._prev)
-            if float(np.median(change)) >= self.config.min_scene_change:
+            held = self._static_small()
+            if held.any() and float(np.median(change[held])) > self.config.cut_change:
+                self._sum, self._n = None, 0
+            elif float(np.percentile(change[change.shape[0] // 2:], 90)) >= \
+                    self.config.min_scene_change:
                 self._sum = change if self._sum is None else self._sum + change
                 self._n += 1
+                self._small = None
         self._prev = small
         return self.mask
+
+    def _static_small(self) -> np.ndarray:
+        """(H, W) bool static region at the working size (cached until the next count)."""
+        cfg = self.config
+        if self._sum is None or self._n < cfg.min_frames:
+            return np.zeros(cfg.size[::-1], bool)
+        if self._small is None:
+            static = (self._sum / self._n < cfg.max_change).astype(np.uint8)
+            if cfg.min_width > 1:
+                k = np.ones((int(cfg.min_width), int(cfg.min_width)), np.uint8)
+                static = cv2.morphologyEx(static, cv2.MORPH_OPEN, k,
+                                          borderType=cv2.BORDER_REPLICATE)
+            if cfg.bottom_only and static.any():
+                n, comp = cv2.connectedComponents(static, connectivity=8)
+                keep = np.zeros(n, bool)
+                keep[comp[-1][static[-1] > 0]] = True
+                keep[0] = False
+                static = keep[comp].astype(np.uint8)
+            if static.mean() > cfg.max_fraction:
+                static[:] = 0
+            self._small = static.astype(bool)
+        return self._small
 
     @property
     def mask(self) -> np.ndarray:
@@ -345,7 +426,8 @@ class StaticRegion:
         if self._shape is None:
             return np.zeros((0, 0), bool)
         h, w = self._shape
-        if self._sum is None or self._n < self.config.min_frames:
+        static = self._static_small()
+        if not static.any():
             return np.zeros((h, w), bool)
-        static = (self._sum / self._n < self.config.max_change).astype(np.uint8)
-        return cv2.resize(static, (w, h), interpolation=cv2.INTER_NEAREST).astype(bool)
+        return cv2.resize(static.astype(np.uint8), (w, h),
+                          interpolation=cv2.INTER_NEAREST).astype(bool)

@@ -361,12 +361,17 @@ def _configs(config) -> tuple[ForestConfig, FusionConfig]:
             getattr(config, 'fusion', None) or FusionConfig())
 
 
-def understand_forest_method(image: np.ndarray, config) -> SceneUnderstanding:
-    """Run the ``'forest'`` method of :func:`bendpath_ros.core.pipeline.understand`."""
-    return understand_forest(image, _configs(config)[0])
+def understand_forest_method(image: np.ndarray, config,
+                             exclude: np.ndarray | None = None) -> SceneUnderstanding:
+    """Run the ``'forest'`` method of :func:`bendpath_ros.core.pipeline.understand`.
+
+    ``exclude``: (H, W) bool pixels never road nor seed (a static region of the stream).
+    """
+    return understand_forest(image, _configs(config)[0], exclude=exclude)
 
 
-def understand_auto(image: np.ndarray, config) -> SceneUnderstanding:
+def understand_auto(image: np.ndarray, config,
+                    exclude: np.ndarray | None = None) -> SceneUnderstanding:
     """Run the ``'auto'`` method: forest first, bending when needed, then :func:`fuse`.
 
     The forest pipeline runs first (it is the cheaper one on outdoor frames).  With
@@ -374,7 +379,9 @@ def understand_auto(image: np.ndarray, config) -> SceneUnderstanding:
     bending method cannot change the vote enough to matter for the mask and is skipped,
     which bounds the time of ``auto``; then ``slope_rad`` / ``motion`` are None.
     Otherwise (always with the default gate of 1) the bending method runs on the pipeline
-    config and both are fused.
+    config and both are fused.  ``exclude`` (a static region of the stream) is kept out
+    of the forest road and its seed; the bending method traces lines and takes no seed
+    (:func:`~bendpath_ros.core.pipeline.understand` clears its path labels there).
 
     Each method detects its own line segments at its own scale: the bending method on
     the frame (``config.lines``: its far, thin boards and rails need the resolution), the
@@ -398,7 +405,7 @@ def understand_auto(image: np.ndarray, config) -> SceneUnderstanding:
         t0 = time.perf_counter()
         segments = detect_segments(image, line_cfg)
         lines_ms = (time.perf_counter() - t0) * 1000.0
-    forest = understand_forest(image, fcfg, segments=segments)
+    forest = understand_forest(image, fcfg, segments=segments, exclude=exclude)
     bending = None
     run_bending = ucfg.bending_gate >= 1.0 or forest.confidence < ucfg.bending_gate
     if run_bending and 'bending' in METHODS:

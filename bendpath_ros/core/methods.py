@@ -7,7 +7,8 @@ the fusion, never the other way round).
 
 A method may also take the frame's line segments, already detected, as a keyword
 ``segments=`` (:func:`takes_segments` tells); ``auto`` then detects once and hands the
-same segments to every method it runs.
+same segments to every method it runs.  A method that grows the path from a seed may take
+``exclude=`` (:func:`takes_exclude`): pixels that are never path nor seed.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-__all__ = ['METHODS', 'register_method', 'takes_segments']
+__all__ = ['METHODS', 'register_method', 'takes_segments', 'takes_exclude']
 
 #: Method name -> callable(image, config) -> SceneUnderstanding.
 METHODS: dict[str, Callable[[np.ndarray, object], object]] = {}
@@ -28,9 +29,23 @@ def register_method(name: str, func: Callable[[np.ndarray, object], object]) -> 
     METHODS[name] = func
 
 
-def takes_segments(func: Callable) -> bool:
-    """Tell whether a registered method accepts the keyword ``segments=`` (shared lines)."""
+def _takes(func: Callable, keyword: str) -> bool:
     try:
-        return 'segments' in inspect.signature(func).parameters
+        return keyword in inspect.signature(func).parameters
     except (TypeError, ValueError):      # a builtin or C callable without a signature
         return False
+
+
+def takes_segments(func: Callable) -> bool:
+    """Tell whether a registered method accepts the keyword ``segments=`` (shared lines)."""
+    return _takes(func, 'segments')
+
+
+def takes_exclude(func: Callable) -> bool:
+    """Tell whether a registered method accepts the keyword ``exclude=``.
+
+    ``func(image, config, exclude=mask)`` keeps the (H, W) bool ``mask`` (a static region
+    of the stream, :class:`~bendpath_ros.core.appearance.StaticRegion`) out of what it
+    grows the path from (the forest road's colour seed).
+    """
+    return _takes(func, 'exclude')

@@ -59,7 +59,7 @@ from bendpath_ros.core.fence_posts import (
 from bendpath_ros.core.forest import ForestConfig
 from bendpath_ros.core.fusion import FusionConfig, understand_auto, understand_forest_method
 from bendpath_ros.core.lines import LineConfig, detect_segments
-from bendpath_ros.core.methods import METHODS, register_method
+from bendpath_ros.core.methods import METHODS, register_method, takes_exclude
 from bendpath_ros.core.path_outline import (
     OutlineConfig,
     OutlineSlope,
@@ -100,7 +100,7 @@ from bendpath_ros.core.slope_cues.verdict import (
     skyline_verdict,
     vanishing_verdict,
 )
-from bendpath_ros.core.types import Label, SceneUnderstanding, Surface
+from bendpath_ros.core.types import PATH_LABELS, Label, SceneUnderstanding, Surface
 from bendpath_ros.core.vanishing import (
     VanishingConfig,
     default_vanishing_points,
@@ -201,7 +201,8 @@ def validate_image(image) -> np.ndarray:
 
 
 def understand(image: np.ndarray, method: str = 'auto',
-               config: PipelineConfig | None = None) -> SceneUnderstanding:
+               config: PipelineConfig | None = None,
+               exclude: np.ndarray | None = None) -> SceneUnderstanding:
     """Understand one frame: label mask, surfaces, dominant slope and Table 3 motion.
 
     Parameters
@@ -212,6 +213,12 @@ def understand(image: np.ndarray, method: str = 'auto',
         registered (``'forest'``, ``'auto'``).  ``'auto'`` falls back to ``'bending'``
         while no ``'auto'`` method is registered.
     config : PipelineConfig, optional
+    exclude : (H, W) bool array, optional
+        Pixels that are never path: a static region of the stream (a vehicle hood,
+        :class:`~bendpath_ros.core.appearance.StaticRegion`, found by
+        :class:`~bendpath_ros.core.session.PerceptionSession`).  Methods that grow the path
+        from a seed keep it out of the seed; the path labels of every method's mask are
+        cleared there.  None (a single image): nothing excluded.
 
     Returns
     -------
@@ -232,7 +239,19 @@ def understand(image: np.ndarray, method: str = 'auto',
         name = 'bending'
     if name not in METHODS:
         raise ValueError(f'unknown method {method!r}; known: {sorted(METHODS)}')
-    result = METHODS[name](img, cfg)
+    if exclude is None:
+        result = METHODS[name](img, cfg)
+    else:
+        exclude = np.asarray(exclude, bool)
+        if exclude.shape != img.shape[:2]:
+            raise ValueError(f'exclude has shape {exclude.shape}, the image {img.shape[:2]}')
+        result = METHODS[name](img, cfg, exclude=exclude) if takes_exclude(METHODS[name]) else \
+            METHODS[name](img, cfg)
+        path = np.isin(result.mask, PATH_LABELS) & exclude
+        if path.any():
+            mask = result.mask.copy()
+            mask[path] = Label.UNCLASSIFIED
+            result = replace(result, mask=mask)
     if method == 'auto' and name != 'auto':
         result = replace(result, details={**result.details, 'auto_fallback': name})
     return result

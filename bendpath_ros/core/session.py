@@ -52,6 +52,17 @@ adds what needs time:
   images as well as on generated ones (``python -m bendpath_ros.evaluation.slope_stream``;
   the figures are in ``docs/experiments.md``, "Slope over a stream").
 
+- **static region** (on by default, ``static_region``): a part of the vehicle in view (a
+  hood, a bumper) stays the same while the scene moves.  Every frame updates a
+  :class:`~bendpath_ros.core.appearance.StaticRegion` (the static pixels connected to the
+  bottom row, after ``min_frames`` moving frames); while it holds pixels they go to
+  :func:`~bendpath_ros.core.pipeline.understand` as ``exclude``: the forest road's colour
+  seed and road leave them out and no method's mask calls them path.  A single image,
+  the first frames of a stream and a stream without such a part run exactly as before.
+  It restarts with the session, after a gap of more than ``static_max_gap`` seconds,
+  on a new image size and at a cut (the static region itself changes: another camera
+  or mount).
+
 Stamps go backwards when a bag loops: the state is then reset, the pending run with it.
 """
 
@@ -64,6 +75,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from bendpath_ros.core.appearance import StaticRegion
 from bendpath_ros.core.slope import motion_for_slope
 from bendpath_ros.core.types import MOTION_MAINTAIN, PATH_LABELS, Label, SceneUnderstanding
 
@@ -94,12 +106,19 @@ class SessionConfig:
         'a change of the published Table 3 motion needs this many consecutive frames with '
         'evidence for the new motion; the moving average then restarts from them (0 or 1 = '
         'off: every frame is averaged in at once)', 0, 20))
+    static_region: bool = field(default=True, metadata=_meta(
+        'detect a static bottom region (a vehicle hood) over the stream and keep it out of '
+        'the path and the colour seed'))
+    static_max_gap: float = field(default=5.0, metadata=_meta(
+        'a gap between frames longer than this restarts the static region, s', 0.0, 3600.0))
 
     def __post_init__(self) -> None:
         if self.method not in ('bending', 'forest', 'auto'):
             raise ValueError(f"method={self.method!r} is not 'bending', 'forest' or 'auto'")
+        if not isinstance(self.static_region, bool):
+            raise ValueError(f'static_region={self.static_region!r} is not a bool')
         for name in ('smoothing_tau', 'hold_time', 'min_confidence', 'mask_smoothing_tau',
-                     'persist_frames'):
+                     'persist_frames', 'static_max_gap'):
             value = getattr(self, name)
             lo, hi = self.__dataclass_fields__[name].metadata['range']
             if not isinstance(value, (int, float)) or isinstance(value, bool) \
@@ -154,7 +173,8 @@ class PerceptionSession:
     config : SessionConfig
     understand : callable, optional
         ``understand(image, method=..., config=...) -> SceneUnderstanding``; defaults to
-        :func:`bendpath_ros.core.pipeline.understand`.
+        :func:`bendpath_ros.core.pipeline.understand`.  It is also given ``exclude=`` (the
+        static region) on frames where one was found.
     """
 
     def __init__(self, pipeline_config=None, config: SessionConfig | None = None,
@@ -162,10 +182,14 @@ class PerceptionSession:
         self.pipeline_config = pipeline_config
         self.config = config or SessionConfig()
         self._understand = understand or _default_understand()
+        self.static = StaticRegion()
+        self._static_t: float | None = None
         self.reset()
 
     def reset(self) -> None:
-        """Forget the temporal state (smoothed slope and mask, pending motion, last stamp)."""
+        """Forget the temporal state (slope, mask, pending motion, stamps, static region)."""
+        self.static.reset()
+        self._static_t = None
         self._road: np.ndarray | None = None
         self._road_t: float | None = None
         self._slope = math.nan
@@ -187,13 +211,34 @@ class PerceptionSession:
         if not math.isfinite(stamp):
             raise ValueError(f'stamp must be finite, got {stamp}')
         start = time.perf_counter()
+        exclude = self.static_mask(image, stamp)
+        kwargs = {} if exclude is None else {'exclude': exclude}
         scene = self._understand(image, method=self.config.method,
-                                 config=self.pipeline_config)
+                                 config=self.pipeline_config, **kwargs)
         processing_ms = (time.perf_counter() - start) * 1e3
         if self.config.mask_smoothing_tau > 0:
             scene = replace(scene, mask=self.smooth_mask(stamp, scene.mask, scene.confidence))
         slope, confidence = self.update(stamp, scene.slope_rad, scene.slope_confidence)
         return FrameResult(stamp, scene, slope, confidence, processing_ms)
+
+    def static_mask(self, image: np.ndarray, stamp: float) -> np.ndarray | None:
+        """Fold one frame into the static region; return it, or None while it is empty.
+
+        See the module docstring (static region).  None with ``static_region`` off.
+        """
+        if not self.config.static_region:
+            return None
+        last = self._static_t
+        if last is not None and not 0.0 <= stamp - last <= self.config.static_max_gap:
+            self.static.reset()
+        self._static_t = stamp
+        img = np.asarray(image)
+        if img.ndim not in (2, 3) or img.shape[0] < 1 or img.shape[1] < 1 or \
+                (img.ndim == 3 and img.shape[2] not in (1, 3, 4)) or \
+                not (np.issubdtype(img.dtype, np.number) or img.dtype == np.bool_):
+            return None                                 # the pipeline reports the error
+        mask = self.static.update(img)
+        return mask if mask.any() else None
 
     def smooth_mask(self, stamp: float, mask: np.ndarray, confidence: float) -> np.ndarray:
         """Fold one label mask into the smoothed path; return the mask to publish.

@@ -31,7 +31,11 @@ Usage::
 
     python -m bendpath_ros.evaluation.mask_robustness ../shared/data/ycor-dev \\
         --method all --jobs 1 [--frames dev|held-out|all] [--variants none|all|NAME,...]
-        [--json OUT.json]
+        [--json OUT.json] [--stream]
+
+``--stream`` plays every sequence (id order) as a stream: the static region of
+:class:`~bendpath_ros.core.session.PerceptionSession` (a hood seen over the frames) is
+excluded, as in a live stream; without it every frame runs as a single image.
 
 DATA may be any layout of :func:`~bendpath_ros.evaluation.datasets.open_dataset` or a flat
 folder of ``<stem>.jpg`` + ``<stem>_mask.png`` (slope-dev: path = labels 1 and 2).
@@ -192,20 +196,22 @@ def camera_variant(name: str, shape: tuple[int, int]
 
 # -- methods --------------------------------------------------------------------------------
 
-def run_methods(image: np.ndarray, names: Sequence[str], config=None) -> tuple[dict, dict]:
+def run_methods(image: np.ndarray, names: Sequence[str], config=None,
+                exclude: np.ndarray | None = None) -> tuple[dict, dict]:
     """Run the pipeline methods ``names`` on ``image``: ``({name: result}, {name: ms})``.
 
     Each is ``understand(image, name, config)``; ``auto`` is run as such, not re-fused
     from the other two (with ``FusionConfig.share_lines`` its forest half reads the
     bending detection, so it is not the ``forest`` method's own result).  ``config`` is a
     :class:`~bendpath_ros.core.pipeline.PipelineConfig` (default: the defaults).
+    ``exclude``: the static region of a stream, as ``understand(..., exclude=)`` takes it.
     """
     from bendpath_ros.core.pipeline import understand
 
     out, ms = {}, {}
     for n in names:
         t0 = time.perf_counter()
-        out[n] = understand(image, method=n, config=config)
+        out[n] = understand(image, method=n, config=config, exclude=exclude)
         ms[n] = (time.perf_counter() - t0) * 1e3
     return out, ms
 
@@ -233,7 +239,24 @@ def _c(pred, truth, ignore) -> list[int]:
 _STATE: dict = {}
 
 
-def _record(i: int) -> dict:
+def _streams() -> dict:
+    """One static-region stream per camera variation (``''`` = the unmodified frames)."""
+    from bendpath_ros.core.session import PerceptionSession, SessionConfig
+    return {v: PerceptionSession(config=SessionConfig(method='forest'), understand=_no_call)
+            for v in ('',) + tuple(_STATE['variants'])}
+
+
+def _no_call(*args, **kwargs):
+    raise AssertionError('the evaluation runs the methods itself')
+
+
+def _record_sequence(indices: Sequence[int]) -> list[dict]:
+    """Return the records of the frames ``indices`` (one sequence, id order) as a stream."""
+    streams = _streams()
+    return [{'index': i, **_record(i, streams, 0.1 * k)} for k, i in enumerate(indices)]
+
+
+def _record(i: int, streams: dict | None = None, stamp: float = 0.0) -> dict:
     st = _STATE
     frame = st['frames'][i]
     image, truth = frame.load_image(), frame.load_truth()
@@ -243,9 +266,11 @@ def _record(i: int) -> dict:
         image = cv2.resize(image, (shape[1], shape[0]), interpolation=cv2.INTER_AREA)
     fixed = {cs: st['baselines'][cs].leave_one_out(truths[cs], truth.ignore)[0]
              for cs in CLASS_SETS}
-    results, ms = run_methods(image, st['methods'], st['config'])
+    exclude = None if streams is None else streams[''].static_mask(image, stamp)
+    results, ms = run_methods(image, st['methods'], st['config'], exclude)
     preds = {n: _path(np.asarray(r.mask)) for n, r in results.items()}
     rec = {'id': frame.id, 'no_trail': not bool(truth.path.any()), 'ms': ms,
+           'static': 0.0 if exclude is None else float(exclude.mean()),
            'confidence': {n: float(r.confidence) for n, r in results.items()},
            'flagged': {n: not bool(p.any()) for n, p in preds.items()},
            'cues': {n: _cues(r) for n, r in results.items()},
@@ -259,7 +284,8 @@ def _record(i: int) -> dict:
         outside = label_fn(np.ones(shape, np.uint8)) == 0
         ign = outside if truth.ignore is None else (outside | (label_fn(truth.ignore) > 0))
         tv = {cs: label_fn(t) > 0 for cs, t in truths.items()}
-        res_v, ms_v = run_methods(img_v, st['methods'], st['config'])
+        ex_v = None if streams is None else streams[v].static_mask(img_v, stamp)
+        res_v, ms_v = run_methods(img_v, st['methods'], st['config'], ex_v)
         rv = {}
         for n, r in res_v.items():
             p_v = _path(np.asarray(r.mask))
@@ -278,7 +304,8 @@ def _record(i: int) -> dict:
 
 def evaluate_masks(frames: Sequence, methods: Sequence[str], variants: Sequence[str] = VARIANTS,
                    jobs: int = 1, select: np.ndarray | None = None,
-                   progress: Callable[[int, int], None] | None = None, config=None) -> dict:
+                   progress: Callable[[int, int], None] | None = None, config=None,
+                   stream: bool = False) -> dict:
     """Run every measurement on ``frames``; returns the JSON-serialisable per-frame records.
 
     Parameters
@@ -291,6 +318,11 @@ def evaluate_masks(frames: Sequence, methods: Sequence[str], variants: Sequence[
         Frames to run (the others are only used for the fixed mask and the sequences).
     config : PipelineConfig, optional
         The configuration every method runs with (default: the defaults).
+    stream : bool
+        Play every sequence (its selected frames in id order, 0.1 s apart) as a stream of
+        a :class:`~bendpath_ros.core.session.PerceptionSession`: its static region (a hood
+        seen over the frames) is excluded as in a live stream; every camera variation is a
+        stream of its own.  False: every frame on its own (a single image).
 
     Returns
     -------
@@ -317,7 +349,24 @@ def evaluate_masks(frames: Sequence, methods: Sequence[str], variants: Sequence[
     todo = [i for i in range(len(frames)) if select is None or select[i]]
     records = []
     try:
-        if jobs <= 1:
+        if stream:
+            groups = [[i for i in sorted(todo, key=lambda k: (_number(ids[k]) or 0, ids[k]))
+                       if seq[i] == s] for s in sorted(set(seq[todo].tolist()))]
+            groups.sort(key=len, reverse=True)          # the longest first: balanced jobs
+            pool = multiprocessing.get_context('fork').Pool(jobs) if jobs > 1 else None
+            try:
+                mapped = pool.imap_unordered(_record_sequence, groups) if pool else \
+                    map(_record_sequence, groups)
+                for recs in mapped:
+                    records.extend(recs)
+                    if progress:
+                        progress(len(records), len(todo))
+            finally:
+                if pool:
+                    pool.close()
+                    pool.join()
+            records.sort(key=lambda r: r['index'])
+        elif jobs <= 1:
             for i in todo:
                 records.append({'index': i, **_record(i)})
                 if progress:
@@ -433,6 +482,10 @@ def summary_tables(data: dict) -> str:
     ms = {m: float(np.median([r['ms'][m] for r in data['records']])) for m in data['methods']}
     lines += ['', 'median ms per unmodified frame: ' + ', '.join(
         f'{m} {v:.1f}' for m, v in ms.items())]
+    static = [r.get('static', 0.0) for r in data['records']]
+    if any(static):
+        lines.append(f'frames with a static region excluded: {sum(x > 0 for x in static)} / '
+                     f'{len(static)} (mean share of the frame {np.mean(static):.3f})')
     return '\n'.join(lines)
 
 
@@ -449,6 +502,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                           + ', '.join(VARIANTS)).replace('%', '%%'))  # argparse formats help
     ap.add_argument('--limit', type=int, help='every k-th frame so that about N frames run')
     ap.add_argument('--json', metavar='OUT', help='write the per-frame records')
+    ap.add_argument('--stream', action='store_true',
+                    help='play every sequence in id order as a stream (static region on)')
     args = ap.parse_args(argv)
     try:
         frames = open_frames(args.data)
@@ -472,7 +527,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     t0 = time.perf_counter()
     data = evaluate_masks(frames, methods, variants, jobs=args.jobs, select=select,
-                          progress=progress)
+                          progress=progress, stream=args.stream)
     print(f'# mask robustness: {args.data} ({len(data["records"])} frames, '
           f'{time.perf_counter() - t0:.0f} s)\n')
     print(summary_tables(data))

@@ -294,6 +294,7 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
     if exclude is not None:
         static = cv2.resize(np.asarray(exclude, np.uint8), (w, h),
                             interpolation=cv2.INTER_NEAREST).astype(bool)
+        geo &= ~static
     seed = seed_mask((h, w), cfg.colour)
     col = None
     if cfg.use_colour and has_colour:
@@ -305,6 +306,8 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
                                   cfg.colour.centre_penalty, cfg.colour.seed_reach)
         else:
             seed = choose_seed(small, cfg.colour)
+            if static is not None:
+                seed &= ~static
         allowed = np.zeros((h, w), bool)
         allowed[int(np.ceil(horizon_y)):] = True
         if static is not None:
