@@ -313,7 +313,7 @@ class StaticConfig:
     max_change: float = field(default=1.5, metadata={
         'description': 'mean absolute grey change per frame (levels) below which a pixel '
                        'is static', 'range': (0.0, 255.0)})
-    min_scene_change: float = field(default=8.0, metadata={
+    min_scene_change: float = field(default=5.0, metadata={
         'description': 'the 90th percentile of the change in the lower half of the frame '
                        'must reach this (levels) for the frame to count: the ground next '
                        'to a moving vehicle changes, a standing robot shows no static region',

@@ -208,7 +208,8 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
         bending method in ``auto``); detected with ``config.lines`` when None.
     exclude : (H, W) bool, optional
         Pixels that are never road nor seed, e.g. the static region of a stream
-        (:class:`~bendpath_ros.core.appearance.StaticRegion`: a vehicle hood).
+        (:class:`~bendpath_ros.core.appearance.StaticRegion`: a vehicle hood).  Segments
+        whose middle lies in it or on its rim do not vote (its outline is no scene line).
 
     Returns
     -------
@@ -262,6 +263,18 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
         s = np.array([sx, sy, sx, sy])
         seg = filter_segments((full + 0.5) / s - 0.5, cfg.lines)
         segments_full = (seg + 0.5) * s - 0.5
+    static = None
+    if exclude is not None:
+        static = cv2.resize(np.asarray(exclude, np.uint8), (w, h),
+                            interpolation=cv2.INTER_NEAREST).astype(bool)
+        if len(seg) and static.any():
+            # the outline of a vehicle part is no line of the scene: segments whose middle
+            # lies in the region or on its rim (3 work pixels) vote for nothing
+            rim = cv2.dilate(static.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
+            mid = np.round((seg[:, :2] + seg[:, 2:]) / 2.0).astype(int)
+            mx, my = np.clip(mid[:, 0], 0, w - 1), np.clip(mid[:, 1], 0, h - 1)
+            keep = ~rim[my, mx]
+            seg, segments_full = seg[keep], segments_full[keep]
     tick('segments')
 
     vanishing = None
@@ -290,10 +303,7 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
     geo_conf = float(p1_conf * (0.5 * n_trunk_sides / 2.0 + 0.5 * np.mean(
         np.minimum(n_evidence / cfg.full_evidence, 1.0))))
 
-    static = None
-    if exclude is not None:
-        static = cv2.resize(np.asarray(exclude, np.uint8), (w, h),
-                            interpolation=cv2.INTER_NEAREST).astype(bool)
+    if static is not None:
         geo &= ~static
     seed = seed_mask((h, w), cfg.colour)
     col = None
