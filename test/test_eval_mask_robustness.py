@@ -127,3 +127,26 @@ def test_help_prints(capsys):
         robustness_main(['--help'])
     assert stop.value.code == 0
     assert 'hood cut 15%' in capsys.readouterr().out
+
+
+def test_stream_mode_keeps_a_static_bonnet_out_of_the_path(tmp_path):
+    """One sequence whose road moves sideways under a road-coloured static bonnet."""
+    h, w = 120, 200
+    for k in range(20):
+        img, truth = _frame(True, k)
+        shift = int(round(12 * np.sin(k)))              # the scene moves, the bonnet stays
+        img, truth = np.roll(img, shift, axis=1), np.roll(truth, shift, axis=1)
+        img[100:] = (95, 120, 150)                       # the road's colour
+        truth[100:] = 0
+        cv2.imwrite(str(tmp_path / f'b{2 * k:03d}.png'), img)
+        cv2.imwrite(str(tmp_path / f'b{2 * k:03d}_mask.png'), truth)
+    frames = open_frames(tmp_path)
+    single = evaluate_masks(frames, ['forest'], variants=())
+    stream = evaluate_masks(frames, ['forest'], variants=(), stream=True)
+    assert not any(r['static'] for r in single['records'])
+    late = [r for r in stream['records'] if r['index'] >= 14]   # min_frames moving frames
+    assert all(r['static'] > 0.1 for r in late)
+    fp = {name: sum(r['orig']['forest']['path'][1] for r in d['records'] if r['index'] >= 14)
+          for name, d in (('single', single), ('stream', stream))}
+    assert fp['single'] > 6 * 20 * w * 0.5               # the bonnet taken as road ...
+    assert fp['stream'] < fp['single'] / 4               # ... and kept out in a stream
