@@ -372,12 +372,6 @@ class StaticRegion:
         img = np.asarray(image)
         if img.ndim == 3 and img.shape[2] == 1:
             img = img[:, :, 0]
-        shape = img.shape[:2]
-        # every k-th pixel, still at least twice the working size: the statistics are
-        # taken on 64 x 48 cells, and the full-size conversion cost ~2 ms per frame
-        k = max(1, min(shape[1] // (2 * self.config.size[0]),
-                       shape[0] // (2 * self.config.size[1])))
-        img = img[::k, ::k]
         if img.dtype != np.uint8:
             f = np.nan_to_num(img.astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
             hi = float(f.max()) if f.size else 0.0
@@ -385,6 +379,7 @@ class StaticRegion:
                 f.astype(np.uint8)
         if img.ndim == 3:
             img = cv2.cvtColor(np.ascontiguousarray(img[:, :, :3]), cv2.COLOR_BGR2GRAY)
+        shape = img.shape[:2]
         if shape != self._shape:
             self.reset()
             self._shape = shape
