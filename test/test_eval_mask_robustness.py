@@ -131,7 +131,7 @@ def test_help_prints(capsys):
 
 def test_stream_mode_keeps_a_static_bonnet_out_of_the_path(tmp_path):
     """One sequence whose road moves sideways under a road-coloured static bonnet."""
-    h, w = 120, 200
+    w = 200
     for k in range(20):
         img, truth = _frame(True, k)
         shift = int(round(12 * np.sin(k)))              # the scene moves, the bonnet stays
