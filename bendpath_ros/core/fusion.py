@@ -11,34 +11,23 @@ where c_vp is the confidence of the bending result's vanishing points: the bendi
 method's ``confidence`` is the confidence of its *slope* (Eq. 31-33), while its mask
 rests on the Manhattan vanishing points and angle projections, so on a scene with a
 clear Manhattan structure the mask deserves the vanishing-point confidence even when the
-slope evidence is weak.  (Measured: with ``c_bending`` alone, auto lost 0.09 IoU to
-bending on generated plank paths; with the max it loses 0.04.)  ``bending_weight = 0.75``
-was chosen on ycor-dev (trails, where bending's masks are poor) together with 30
-generated plank-path frames (where they are good): 1.0 costs 0.006 IoU on ycor-dev for
-+0.017 on the plank paths, 0.5 gains nothing over 0.75 on either.
+slope evidence is weak.  ``bending_weight`` (0.75) balances trails, where the bending
+masks are poor, against plank paths, where they are good.
 
 ``bending_gate`` decides when the bending method runs at all.  The default, 1, runs it on
 every frame: the slope G and the Table 3 motion come only from the bending method, and the
-``advise`` node needs them on every frame (a gate of 0.3 left 95% of ycor-dev frames
-without a slope, so the advisor would sit in its fail-safe on trails).  Measured on every
-second ycor-dev frame (233): gate 1 -> path IoU 0.774, a slope on 133 frames, 38.5 ms CPU
-median per 640x480 frame; gate 0.3 -> IoU 0.779, a slope on 11 frames, 12.4 ms.  So 0.3 is
-the mask-only mode for users who do not need the slope (bending then runs only on the ~4%
-of frames where the forest confidence is below 0.3).
+``advise`` node needs them on every frame.  A gate of 0.3 is the mask-only mode for users
+who do not need the slope (bending then runs only where the forest confidence is below
+0.3, a few per cent of trail frames, at a third of the cost).
+
 The bending mask votes at full weight only where the bending method traced a board plane
 (``details['board_planes']``: the path edges rebuilt from the ends of transverse boards,
 which its floor and bending surfaces rest on); without one, and with the forest method
-voting, its vote is multiplied by ``boardless_weight`` (default 0: it does not vote).  On
-trails the bending mask has no such support and only cost IoU.  Where the forest method
-does not vote (no road found, or below ``min_confidence``) the bending mask still decides
-alone, boards or not (a Manhattan corridor, the bending paper's home ground).  Measured
-(``bendpath eval DATA --method all``, same session, before -> after): ycor-dev path IoU
-0.756 -> 0.769 (per-image mean 0.748 -> 0.759, strict 0.436 -> 0.437; ``forest`` alone
-0.772), the 200 generated plank frames of ``bendpath synth --seed 7000`` 0.889 -> 0.889
-(mean 0.890 -> 0.891; ``forest`` 0.879, ``bending`` 0.820).  A boardless bending mask that
-never votes, even where the forest does not, gave 0.772 on ycor-dev: the trail frames the
-forest method gives up on are no better for the bending mask, but that rule would return
-nothing but the forest's low-confidence guess on a corridor, so it is not the default.
+voting, its vote is multiplied by ``boardless_weight`` (default 0: it does not vote): on
+trails the bending mask has no such support.  Where the forest method does not vote (no
+road found, or below ``min_confidence``) the bending mask still decides alone, boards or
+not (a Manhattan corridor, the bending paper's home ground).
+
 So where the two agree the pixel is path, where they disagree the more confident method
 wins, and with equal weights the union is kept.  A method whose confidence is below
 ``min_confidence`` does not vote, nor does a method that found no path pixel at all (its
@@ -53,28 +42,15 @@ Where the bending result's path outline decided the slope, its far plane (the tr
 above the width profile's break row, ``details['outline_surface']``, see
 ``core.path_outline``) is path in the fused mask wherever the bending mask is, whatever the
 vote (``outline_far_plane``): the forest method's road often stops short of a slope ahead,
-and the surface that carries the advice would otherwise lie outside the published path.
-Measured (``bendpath eval``, same session, off -> on): the 200 generated plank frames of
-``bendpath synth --seed 7000`` path IoU 0.889 -> 0.895 (mean 0.891 -> 0.896, median 0.939
--> 0.946); ycor-dev 0.769 -> 0.769 (strict 0.437 -> 0.437: no board plane, no far plane).
-On the 1200 frames of ``evaluation.bending_slope``'s banks, without it the agreement test
-below dropped the slope's own surface on 40 frames (26 of them right slopes), with it on 9
-(2 right slopes).
+and the surface that carries the advice would otherwise lie outside the published path
+(and be dropped by the agreement test below).
 
 The surfaces of the result are those of both methods that agree with the fused mask
 (:func:`agreeing_surfaces`, ``surface_min_agreement`` of the polygon: path under a floor,
 bending or road surface, no path under a side wall or overhead): a method that lost the
 vote no longer publishes surfaces the mask contradicts (the bending method's Manhattan
 floor band or Eq. 32 quad beside a forest trail, a quad spanning a plank path and its
-fence).  Measured with ``surface_min_agreement`` 0.5 against 0 (keep all), same session:
-on 100 generated plank frames (``random_spec(7000 + i)``) 161 of 199 bending surfaces,
-99 of 100 floor and 99 of 100 road surfaces, all 138 side walls kept; the surface that
-carries the frame's slope kept on 74 of 76 frames (72 before the far plane joined the
-mask); on every second ycor-dev frame (233) 112 of 356 bending, 114 of 173 floor, 231 of
-233 road and 23 of 29 side surfaces kept, the slope's surface on 75 of 113.  The slope and
-motion do not change; the test costs about 1 ms per frame (on every fourth pixel, 5-8
-surfaces).  The whole fusion takes 2.7 ms at 640x480 (4.0 at 1024x544), from 8.4 (13.2)
-with numpy's boolean indexing.
+fence).  The slope and motion do not depend on it; the test runs on every fourth pixel.
 
 Calibrated weights (``calibrated``, the default).  The two methods' raw confidences are
 not comparable, so each method votes with the path IoU its masks reached at its
@@ -86,8 +62,9 @@ board-plane mask where it does not, and the outline's far plane still joins the 
 ``boardless_vs_weak_forest``: a road the forest found below ``min_confidence`` is kept
 (confidence 0) instead of a boardless bending mask.  "No path here" from the forest
 method (``details['no_path']``, :func:`~bendpath_ros.core.forest.understand.is_no_path`)
-stands unless the bending method traced board planes.  The measurements behind the
-weights are in ``docs/experiments.md`` ("Path masks (issue 19)", "Fusion weights").
+stands unless the bending method traced board planes.  The measurements behind all of
+these choices are in ``docs/experiments.md`` ("Path masks (issue 19)", "Fusion weights",
+"Moved from the code").
 
 The confidence of the fused mask is the weighted mean confidence times the agreement of
 the two masks where both vote, ``(w_f c_f + w_b c_b) / (w_f + w_b) * (0.5 + 0.5 IoU)``.
@@ -287,7 +264,7 @@ def fuse(forest: SceneUnderstanding | None, bending: SceneUnderstanding | None,
     boards = bending is not None and bool(bending.details.get('board_planes'))
     if cfg.calibrated:
         # the weight of a method is the path IoU its masks reached at that confidence
-        # (FusionConfig.forest_iou, board_iou, boardless_iou; measured, see the docstring)
+        # (FusionConfig.forest_iou, board_iou, boardless_iou; measured: docs/experiments.md)
         wf = float(np.interp(wf, cfg.forest_iou_at, cfg.forest_iou)) if wf > 0.0 else 0.0
         wb = (cfg.board_iou if boards else cfg.boardless_iou) if wb > 0.0 else 0.0
     forest_road = pf is not None and forest.confidence > 0.0 and cv2.countNonZero(pf) > 0

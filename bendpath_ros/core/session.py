@@ -22,17 +22,11 @@ adds what needs time:
   frame-rate-free weight); pixels at or above 0.5 are path.  The published mask then
   takes the smoothed path: pixels that turn path become label 1, pixels that stop being
   path label 0; the surfaces (polygons, slopes) stay those of the frame.  A gap longer
-  than ``hold_time`` or a change of the image size restarts it.  Measured with
-  ``python -m bendpath_ros.evaluation.mask_smoothing --frames 60 --seeds 3,4,5`` (three
-  generated drives at 10 Hz, 0.4 m per frame; per-frame path IoU against the true mask,
-  mean / 10th percentile, the per-frame masks of the same run as baseline): ``auto``
-  0.936 / 0.830 without, 0.953 / 0.920 with ``tau = 0.144`` s (weight 0.5 per frame),
-  0.954 / 0.919 with 0.25 s; ``bending`` (drive 3) 0.825 / 0.792 without, 0.821 / 0.784
-  with 0.144 s.  It stays off by default: the drives are generated, no real sequence with
-  ground truth is at hand, and a moving average lags behind a scene that changes fast
-  (largest loss on drive 4: frame 43, where the generated drive jumps from its down-slope
-  to its bend phase, 0.959 -> 0.887); 0.15 s is the value to try with ``auto`` and
-  ``forest``.
+  than ``hold_time`` or a change of the image size restarts it.  It stays off by
+  default: it helps on generated drives (``python -m bendpath_ros.evaluation.
+  mask_smoothing``), no real sequence with ground truth is at hand, and a moving average
+  lags behind a scene that changes fast; 0.15 s is the value to try with ``auto`` and
+  ``forest`` (figures in ``docs/experiments.md``, "Moved from the code").
 
 - **motion persistence** (off by default, ``persist_frames`` >= 2 turns it on; beyond the
   papers): a slope ahead stays in view over consecutive frames, a false one flickers.  A
