@@ -62,6 +62,16 @@ def test_cli_help_lists_every_registered_command():
         assert name in result.stdout
 
 
+def test_the_readme_parameter_tables_are_the_generated_ones():
+    """README's perceive / advise tables are docs/parameters.md's (the nodes' declarations)."""
+    from bendpath_ros.nodes.config_files import HEADERS, render_markdown
+    text = (REPO / 'README.md').read_text()
+    for node in HEADERS:
+        assert f'#### {node}\n\n{render_markdown(node)}' in text, (
+            f"README.md's {node} table is stale: paste python -m "
+            'bendpath_ros.nodes.config_files --markdown')
+
+
 def test_parameter_reference_is_in_sync_with_the_code():
     """docs/parameters.md lists exactly what the nodes declare (regenerate it if not)."""
     from bendpath_ros.nodes.config_files import HEADERS, render_markdown
