@@ -38,6 +38,7 @@ from pathlib import Path  # noqa: E402
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
+from bendpath_ros.cli._checkout import python_in_checkout  # noqa: E402
 from bendpath_ros.cli._json import write_json  # noqa: E402
 from bendpath_ros.core.angle_projections import (  # noqa: E402
     AngleProjectionConfig,
@@ -311,9 +312,8 @@ def _package_root() -> Path:
 
 def _worker_pass(root: Path, frames_file: Path, mode: str, fps: float) -> list[dict]:
     """One pass over the frames in a worker process with ``root`` first on sys.path."""
-    env = {**os.environ, 'PYTHONPATH': str(root)}
-    proc = subprocess.run([sys.executable, '-P', '-c', _WORKER, str(frames_file), mode,
-                           str(fps)], env=env, capture_output=True, text=True, check=False)
+    argv, env = python_in_checkout(root, _WORKER, str(frames_file), mode, str(fps))
+    proc = subprocess.run(argv, env=env, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise RuntimeError(f'worker in {root} failed (exit {proc.returncode}): '
                            f'{proc.stderr.strip().splitlines()[-1:]}')
@@ -381,11 +381,7 @@ def sequence_frames(folder: str | None, count: int, seed: int = 0,
         from bendpath_ros.core.synthetic import generate_sequence
         imgs = [s.image for s in generate_sequence(max(1, count), seed)]
     else:
-        from bendpath_ros.cli.vp import list_images, read_image
-        paths = list_images([folder]) or sorted(Path(folder).glob('*/rgb.jpg'))
-        if not paths:
-            raise ValueError(f'{folder}: no images')
-        imgs = [read_image(p) for p in paths[:count]]
+        imgs = real_images(folder, count)
     return [im if im.shape[1::-1] == size else
             cv2.resize(im, size, interpolation=cv2.INTER_AREA) for im in imgs]
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
 
+from bendpath_ros.cli._checkout import python_in_checkout
 from bendpath_ros.cli._json import write_json
 from bendpath_ros.cli.segment import add_pipeline_config_argument
 
@@ -73,12 +73,12 @@ def register(subparsers, name: str = 'eval-slope', summary: str = '') -> None:
 
 def _baseline_records(frames, checkout: Path, jobs: int) -> list[dict]:
     """Run the frames through ``checkout``'s pipeline; records in ``frames``' order."""
-    env = {**os.environ, 'PYTHONPATH': str(checkout.resolve())}
+    argv, env = python_in_checkout(checkout, _BASELINE_SNIPPET)
     chunks = [frames[i::max(jobs, 1)] for i in range(max(jobs, 1))]
     procs = []
     for chunk in chunks:
-        p = subprocess.Popen([sys.executable, '-P', '-c', _BASELINE_SNIPPET], env=env,
-                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        p = subprocess.Popen(argv, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                             text=True)
         p.stdin.write(''.join(json.dumps({'gen_seed': f.gen_seed, 'image_path': f.image_path})
                               + '\n' for f in chunk))
         p.stdin.close()

@@ -41,6 +41,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from bendpath_ros.core.lines import prepare_bgr
+
 __all__ = ['AppearanceConfig', 'AppearanceModel', 'Features', 'features', 'fit', 'StaticConfig',
            'log_chromaticity', 'excess_green', 'geometric_seed', 'StaticRegion']
 
@@ -367,18 +369,14 @@ class StaticRegion:
     def update(self, image: np.ndarray) -> np.ndarray:
         """Add one frame (grey, BGR or BGRA); return :attr:`mask`.
 
-        Other dtypes than uint8 are scaled by 255 / max, as the pipeline scales them.
+        Other dtypes than uint8 are scaled as the pipeline scales them
+        (:func:`~bendpath_ros.core.lines.prepare_bgr`).
         """
         img = np.asarray(image)
         if img.ndim == 3 and img.shape[2] == 1:
             img = img[:, :, 0]
-        if img.dtype != np.uint8:
-            f = np.nan_to_num(img.astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
-            hi = float(f.max()) if f.size else 0.0
-            img = (f * (255.0 / hi)).clip(0, 255).astype(np.uint8) if hi > 0 else \
-                f.astype(np.uint8)
-        if img.ndim == 3:
-            img = cv2.cvtColor(np.ascontiguousarray(img[:, :, :3]), cv2.COLOR_BGR2GRAY)
+        if img.ndim == 3 or img.dtype != np.uint8:
+            img = cv2.cvtColor(prepare_bgr(img)[0], cv2.COLOR_BGR2GRAY)
         shape = img.shape[:2]
         if shape != self._shape:
             self.reset()

@@ -13,6 +13,7 @@ same segments to every method it runs.  A method that grows the path from a seed
 
 from __future__ import annotations
 
+import functools
 import inspect
 from collections.abc import Callable
 
@@ -29,7 +30,9 @@ def register_method(name: str, func: Callable[[np.ndarray, object], object]) -> 
     METHODS[name] = func
 
 
+@functools.lru_cache(maxsize=64)
 def _takes(func: Callable, keyword: str) -> bool:
+    # cached: understand() asks on every frame of a stream with a static region
     try:
         return keyword in inspect.signature(func).parameters
     except (TypeError, ValueError):      # a builtin or C callable without a signature

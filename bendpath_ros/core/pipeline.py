@@ -245,8 +245,8 @@ def understand(image: np.ndarray, method: str = 'auto',
         exclude = np.asarray(exclude, bool)
         if exclude.shape != img.shape[:2]:
             raise ValueError(f'exclude has shape {exclude.shape}, the image {img.shape[:2]}')
-        result = METHODS[name](img, cfg, exclude=exclude) if takes_exclude(METHODS[name]) else \
-            METHODS[name](img, cfg)
+        run = METHODS[name]
+        result = run(img, cfg, exclude=exclude) if takes_exclude(run) else run(img, cfg)
         path = np.isin(result.mask, PATH_LABELS) & exclude
         if path.any():
             mask = result.mask.copy()

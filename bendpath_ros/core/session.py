@@ -226,11 +226,13 @@ class PerceptionSession:
         if last is not None and not 0.0 <= stamp - last <= self.config.static_max_gap:
             self.static.reset()
         self._static_t = stamp
-        img = np.asarray(image)
-        if img.ndim not in (2, 3) or img.shape[0] < 1 or img.shape[1] < 1 or \
-                (img.ndim == 3 and img.shape[2] not in (1, 3, 4)) or \
-                not (np.issubdtype(img.dtype, np.number) or img.dtype == np.bool_):
+        from bendpath_ros.core.pipeline import validate_image  # as _default_understand
+        try:
+            img = validate_image(image)
+        except ValueError:
             return None                                 # the pipeline reports the error
+        if img.shape[0] < 1 or img.shape[1] < 1:
+            return None
         mask = self.static.update(img)
         return mask if mask.any() else None
 
