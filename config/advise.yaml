@@ -29,8 +29,8 @@
     max_decel: 1.0
     # acceleration per radian of slope, a = gain*|G| (m/s^2/rad), Table 3 strength [0.0, 100.0]
     gain: 5.0
-    # dead band: |G| above this leaves maintain (rad, default 2 deg as core.slope.motion_for_slope) [0.0, 0.5]
-    slope_enter_rad: 0.03490658503988659
+    # dead band: |G| above this leaves maintain (rad, default 2.5 deg as core.slope.motion_for_slope) [0.0, 0.5]
+    slope_enter_rad: 0.04363323129985824
     # hysteresis: |G| below this returns to maintain (rad, <= slope_enter_rad) [0.0, 0.5]
     slope_exit_rad: 0.017453292519943295
     # fail-safe: slopes with a lower confidence are not trusted (0..1; the confidence is the calibrated probability that the motion is right, see docs/slope.md) [0.0, 1.0]

@@ -139,8 +139,8 @@ slope:
   focal_px: 0.0
   # focal length guess in units of max(H, W) when the vanishing points do not determine it [0.1, 10.0]
   focal_frac: 0.85
-  # Table 3 'G -> 0': |G| below this (rad) is horizontal / maintain [0.0, 0.5]
-  dead_band_rad: 0.03490658503988659
+  # Table 3 'G -> 0': |G| below this (rad) is horizontal / maintain (core.types.DEAD_BAND_RAD) [0.0, 0.5]
+  dead_band_rad: 0.04363323129985824
   # candidate slopes steeper than this (rad) are ignored [0.0, 1.5]
   max_abs_slope_rad: 0.6108652381980153
   # Eq. 30 '-> VP3' for free segment pairs: largest angle (rad) between the ray of their intersection and the MVP-VP3 vanishing plane [0.0, 0.5]

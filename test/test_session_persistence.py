@@ -41,7 +41,10 @@ def motions(results):
 
 
 def test_a_flickering_false_slope_is_not_published():
-    slopes = [LEVEL, LEVEL, UP, LEVEL, DOWN, LEVEL, UP, LEVEL]
+    # 12 deg flickers: one frame of the 0.3 s smoothing at 10 Hz moves the slope by 28 %
+    # of a step (3.4 deg), beyond the dead band, so without persistence they are published
+    up, down = math.radians(12.0), math.radians(-12.0)
+    slopes = [LEVEL, LEVEL, up, LEVEL, down, LEVEL, up, LEVEL]
     gated = published(slopes, persist=2)
     assert motions(gated) == ['maintain'] * len(slopes)
     # a flicker frame is a frame without evidence: the level slope held, its confidence

@@ -12,8 +12,8 @@ rate-limited controller and names every number as a field of :class:`AdvisorConf
   (``slope_exit_rad <= slope_enter_rad``), so noise around the band edge cannot make the
   advice chatter.  The single-image rule :func:`bendpath_ros.core.slope.motion_for_slope`
   (``bendpath segment --json``) is the same band without hysteresis; both default to
-  2 degrees.  The sign of G is checked against ``slope_enter_rad`` for a direct
-  accelerate <-> brake switch.
+  ``core.types.DEAD_BAND_RAD`` (2.5 degrees).  The sign of G is checked against
+  ``slope_enter_rad`` for a direct accelerate <-> brake switch.
 - **"more aggressive with larger |G|"**: the commanded acceleration is
   ``a = sign * min(limit, gain * |G|)`` (m/s^2), ``limit`` being ``max_accel`` for
   accelerate and ``max_decel`` for brake.
@@ -50,7 +50,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
-from bendpath_ros.core.types import MOTION_ACCELERATE, MOTION_BRAKE, MOTION_MAINTAIN
+from bendpath_ros.core.types import (
+    DEAD_BAND_RAD,
+    MOTION_ACCELERATE,
+    MOTION_BRAKE,
+    MOTION_MAINTAIN,
+)
 
 
 def _meta(description: str, lo: float, hi: float) -> dict:
@@ -76,8 +81,8 @@ class AdvisorConfig:
     gain: float = field(default=5.0, metadata=_meta(
         'acceleration per radian of slope, a = gain*|G| (m/s^2/rad), Table 3 strength',
         0.0, 100.0))
-    slope_enter_rad: float = field(default=math.radians(2.0), metadata=_meta(
-        'dead band: |G| above this leaves maintain (rad, default 2 deg as '
+    slope_enter_rad: float = field(default=DEAD_BAND_RAD, metadata=_meta(
+        'dead band: |G| above this leaves maintain (rad, default 2.5 deg as '
         'core.slope.motion_for_slope)', 0.0, 0.5))
     slope_exit_rad: float = field(default=math.radians(1.0), metadata=_meta(
         'hysteresis: |G| below this returns to maintain (rad, <= slope_enter_rad)',

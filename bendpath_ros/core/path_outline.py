@@ -95,6 +95,7 @@ from bendpath_ros.core.slope import (
     prior_focal,
     robot_plane_normal,
 )
+from bendpath_ros.core.types import DEAD_BAND_RAD
 
 __all__ = ['OutlineConfig', 'PathTrack', 'WidthProfile', 'OutlineSlope', 'path_score',
            'profile_is_clear', 'outline_decides', 'far_section_polygon', 'track_outline',
@@ -963,7 +964,7 @@ def _wide_path_above_end(track: PathTrack, score: np.ndarray) -> float:
 
 def crest_end(track: PathTrack, profile: WidthProfile, score: np.ndarray, vp: np.ndarray,
               f: float, c: np.ndarray, config: OutlineConfig | None = None,
-              dead_band_rad: float = float(np.deg2rad(2.0))) -> float | None:
+              dead_band_rad: float = DEAD_BAND_RAD) -> float | None:
     """``G`` bound of a crest at the track's end (module step 4), or None if no crest."""
     cfg = config or OutlineConfig()
     h, w = score.shape

@@ -76,6 +76,7 @@ import numpy as np
 
 from bendpath_ros.core._config import param
 from bendpath_ros.core.lines import prepare_bgr
+from bendpath_ros.core.types import DEAD_BAND_RAD
 
 __all__ = ['SkylineConfig', 'SkylineLine', 'SkylineSlope', 'SKYLINE_KINDS', 'band_lightness',
            'lightness_steps', 'find_skyline', 'skyline_slope']
@@ -300,7 +301,7 @@ def _best_line(sm: _StepMap, first: float, last: float, xv: float, cfg: SkylineC
 
 def skyline_slope(image: np.ndarray, horizon_row: float, vp_col: float, focal_px: float,
                   config: SkylineConfig | None = None,
-                  dead_band_rad: float = float(np.deg2rad(2.0))) -> SkylineSlope:
+                  dead_band_rad: float = DEAD_BAND_RAD) -> SkylineSlope:
     """Read a crest, a rise or a level skyline against the near horizon (module docstring).
 
     ``horizon_row`` / ``vp_col``: the near plane's horizon row at its vanishing column;

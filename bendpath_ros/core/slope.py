@@ -80,7 +80,12 @@ import numpy as np
 
 from bendpath_ros.core.bending import _geom as g
 from bendpath_ros.core.lines import prepare_bgr
-from bendpath_ros.core.types import MOTION_ACCELERATE, MOTION_BRAKE, MOTION_MAINTAIN
+from bendpath_ros.core.types import (
+    DEAD_BAND_RAD,
+    MOTION_ACCELERATE,
+    MOTION_BRAKE,
+    MOTION_MAINTAIN,
+)
 
 
 @dataclass(frozen=True)
@@ -103,8 +108,9 @@ class SlopeConfig:
         'description': 'focal length guess in units of max(H, W) when the vanishing points '
                        'do not determine it',
         'range': (0.1, 10.0)})
-    dead_band_rad: float = field(default=float(np.deg2rad(2.0)), metadata={
-        'description': "Table 3 'G -> 0': |G| below this (rad) is horizontal / maintain",
+    dead_band_rad: float = field(default=DEAD_BAND_RAD, metadata={
+        'description': "Table 3 'G -> 0': |G| below this (rad) is horizontal / maintain "
+                       '(core.types.DEAD_BAND_RAD)',
         'range': (0.0, 0.5)})
     max_abs_slope_rad: float = field(default=float(np.deg2rad(35.0)), metadata={
         'description': 'candidate slopes steeper than this (rad) are ignored',
@@ -272,7 +278,7 @@ class SlopeConfig:
         'range': (0.0, 1e4)})
 
 
-def motion_for_slope(slope_rad: float | None, dead_band_rad: float = float(np.deg2rad(2.0))
+def motion_for_slope(slope_rad: float | None, dead_band_rad: float = DEAD_BAND_RAD
                      ) -> str | None:
     """Table 3: posture and motion of a sloping gradient.
 

@@ -13,6 +13,7 @@ Conventions used everywhere in the core (see also ``shared/notes/design.md``):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import IntEnum
@@ -45,6 +46,14 @@ MOTION_BRAKE = 'brake'
 MOTION_ACCELERATE = 'accelerate'
 MOTION_MAINTAIN = 'maintain'
 MOTIONS = (MOTION_BRAKE, MOTION_ACCELERATE, MOTION_MAINTAIN)
+
+#: Table 3's "G -> 0" as a number (rad): a sloping gradient within +-2.5 deg is horizontal
+#: (maintain).  The paper gives no value.  2.5 deg lies between the grades a ground robot
+#: treats as level (within 1.5 deg: the road and trail grades that need no speed change)
+#: and as a slope (beyond 3 deg), and about one and a half of the cues' median magnitude
+#: error (1.2-1.8 deg on independent renderings, docs/slope.md) from a level path, so a
+#: level path read with a typical error stays in the band.
+DEAD_BAND_RAD = math.radians(2.5)
 
 
 @dataclass(frozen=True)

@@ -105,8 +105,15 @@ def write_table(w: np.ndarray, b: float, note: str, path: Path = TABLE_FILE) -> 
     path.write_text('\n'.join(lines))
 
 
+def log_loss(conf: np.ndarray, right: np.ndarray) -> float:
+    """Mean negative log-likelihood of ``right`` (bool) under the probabilities ``conf``."""
+    p = np.clip(np.asarray(conf, float), 1e-6, 1.0 - 1e-6)
+    r = np.asarray(right, bool)
+    return float(-np.mean(np.where(r, np.log(p), np.log(1.0 - p)))) if r.size else math.nan
+
+
 def _print_table(title: str, conf: np.ndarray, right: np.ndarray) -> None:
-    print(f'\n{title} ({len(conf)} decisions)\n')
+    print(f'\n{title} ({len(conf)} decisions, log-loss {log_loss(conf, right):.3f})\n')
     print('| confidence | decisions | motion right |')
     print('|---|---|---|')
     for lo, hi, n, frac in reliability_table(conf, right):
