@@ -32,7 +32,7 @@
     # pipeline method: 'bending', 'forest' or 'auto'
     method: 'auto'
     # time constant of the slope moving average, s (0 = no smoothing) [0.0, 10.0]
-    smoothing_tau: 0.3
+    smoothing_tau: 0.15
     # keep the last slope this long when a frame has no evidence, s [0.0, 10.0]
     hold_time: 0.5
     # frames with a lower slope confidence do not update the smoothed slope [0.0, 1.0]

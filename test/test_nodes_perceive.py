@@ -303,7 +303,7 @@ def test_parameters_change_at_run_time_and_invalid_ones_are_refused(rig):
     results = set_parameters(rig.probe, NODE, {'smoothing_tau': 'fast'})
     assert not results[0].successful and 'type' in results[0].reason, results[0].reason
     assert get_parameters(rig.probe, NODE, ['overlay_alpha', 'method', 'qos_depth',
-                                            'smoothing_tau']) == [0.45, 'auto', 1, 0.3]
+                                            'smoothing_tau']) == [0.45, 'auto', 1, 0.15]
     bad = rig.tmp / 'bad_pipeline.yaml'
     bad.write_text('lines:\n  max_segments: -3\n')
     results = set_parameters(rig.probe, NODE, {'pipeline_config': str(bad)})

@@ -87,7 +87,7 @@ class SessionConfig:
 
     method: str = field(default='auto', metadata=_meta(
         "pipeline method: 'bending', 'forest' or 'auto'"))
-    smoothing_tau: float = field(default=0.3, metadata=_meta(
+    smoothing_tau: float = field(default=0.15, metadata=_meta(
         'time constant of the slope moving average, s (0 = no smoothing)', 0.0, 10.0))
     hold_time: float = field(default=0.5, metadata=_meta(
         'keep the last slope this long when a frame has no evidence, s', 0.0, 10.0))
