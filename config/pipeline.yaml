@@ -565,6 +565,10 @@ forest:
     seed_candidates: 5
     # seed_source 'geometry': largest offset of a candidate window from the wedge's centre (share of the wedge's width on the row) [0.0, 0.5]
     seed_reach: 0.15
+    # seed_source 'geometry': when the colour road is widest nearer the horizon than this share of the rows from the horizon (0) to the bottom (1) -- a path seen from a camera on it is widest near the camera -- seed again on reseed_rows and keep the road that is widest nearer the camera (0 = never) [0.0, 1.0]
+    reseed_widest: 0.7
+    # seed_source 'geometry': band of rows of the second seed (fractions from the horizon to the bottom row, as seed_rows)
+    reseed_rows: [0.75, 1.0]
     # seed region (x0, x1, y0, y1) as fractions of width / height; above the bottom rows, where vehicle hoods are
     seed_box: [0.38, 0.62, 0.62, 0.8]
     # candidate seed boxes across the seed rows (1 = the fixed box) [1, 64]

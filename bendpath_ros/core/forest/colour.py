@@ -27,7 +27,7 @@ from bendpath_ros.core.appearance import (
 )
 
 __all__ = ['ColourConfig', 'ColourRoad', 'colour_road', 'seed_mask', 'choose_seed',
-           'excess_green', 'log_chromaticity']
+           'widest_row', 'excess_green', 'log_chromaticity']
 
 
 @dataclass(frozen=True)
@@ -51,6 +51,15 @@ class ColourConfig(AppearanceConfig):
         'description': "seed_source 'geometry': largest offset of a candidate window from "
                        "the wedge's centre (share of the wedge's width on the row)",
         'range': (0.0, 0.5)})
+    reseed_widest: float = field(default=0.7, metadata={
+        'description': "seed_source 'geometry': when the colour road is widest nearer the "
+                       'horizon than this share of the rows from the horizon (0) to the '
+                       'bottom (1) -- a path seen from a camera on it is widest near the '
+                       'camera -- seed again on reseed_rows and keep the road that is '
+                       'widest nearer the camera (0 = never)', 'range': (0.0, 1.0)})
+    reseed_rows: tuple[float, float] = field(default=(0.75, 1.0), metadata={
+        'description': "seed_source 'geometry': band of rows of the second seed (fractions "
+                       'from the horizon to the bottom row, as seed_rows)'})
     seed_box: tuple[float, float, float, float] = field(default=(0.38, 0.62, 0.62, 0.80),
                                                          metadata={
         'description': 'seed region (x0, x1, y0, y1) as fractions of width / height; above '
@@ -147,6 +156,59 @@ def choose_seed(image: np.ndarray, config: ColourConfig | None = None) -> np.nda
     seed = np.zeros((h, w), bool)
     seed[r0:r1] = inside[int(np.argmin(score))][None, :]
     return seed
+
+
+def widest_row(mask: np.ndarray, top: float, bottom: int | None = None,
+               smooth: int = 5, near_max: float = 0.9) -> float:
+    """Where a road region is widest, as a share of the rows from ``top`` to ``bottom``.
+
+    A path seen from a camera on it is widest near the camera: its width on a row grows
+    with the row's distance below the horizon (perspective), until the frame's sides or a
+    bend cut it.  A "road" widest far from the camera -- the sky or a far field below a
+    horizon voted too high, a band of trunks -- grew from a seed that missed the near
+    path.
+
+    Parameters
+    ----------
+    mask : (H, W) bool
+        The road region.
+    top : float
+        The horizon row (pixels); the share is 0 there.
+    bottom : int, optional
+        The row after the last visible ground row (share 1); the frame's height by default.
+    smooth : int
+        Rows of the moving average over the per-row width.
+    near_max : float
+        The road counts as widest on every row at least ``near_max`` times the largest
+        (smoothed) width; the lowest such row is taken (a road that fills the frame's width
+        over many rows is widest at their bottom).
+
+    Returns
+    -------
+    float
+        ``(row + 0.5 - top) / (bottom - top)`` of that row, in 0..1; 0 for an empty road.
+
+    Examples
+    --------
+    A triangle widening downwards is widest at its bottom row; the same triangle upside
+    down near its top (its rows 0 and 1, 10 and 9 pixels wide, are both within 0.9 of
+    the widest; the lower one counts):
+
+    >>> m = np.tril(np.ones((10, 10), bool))
+    >>> round(widest_row(m, 0.0, smooth=1), 2), round(widest_row(m[::-1], 0.0, smooth=1), 2)
+    (0.95, 0.15)
+    """
+    h = mask.shape[0]
+    y0 = int(np.clip(np.ceil(top), 0, h))
+    y1 = h if bottom is None else int(np.clip(bottom, y0, h))
+    width = np.count_nonzero(mask[y0:y1], axis=1).astype(float)
+    if not width.any():
+        return 0.0
+    k = max(1, int(smooth))
+    if k > 1:
+        width = np.convolve(width, np.ones(k) / k, mode='same')
+    row = int(np.flatnonzero(width >= near_max * width.max())[-1])
+    return float((row + 0.5) / len(width))
 
 
 def _fill_holes(mask: np.ndarray) -> np.ndarray:

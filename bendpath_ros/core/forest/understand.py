@@ -15,7 +15,13 @@ Stages (forest-road paper, Sec. 3, plus the training-free cues marked "beyond"):
    is the road.  With ``use_geometry`` it is also cut to the geometric corridor (the
    geometric road dilated by ``corridor_px``) when the geometry is confident; the ablation
    shows that this hard cut costs IoU on off-road data, so it is off by default.  Without
-   colour (grey input, ``use_colour=False``) the geometric road is the road.
+   colour (grey input, ``use_colour=False``) the geometric road is the road.  A colour
+   road that is widest far from the camera (:func:`.colour.widest_row` below
+   ``ColourConfig.reseed_widest``) grew from a seed that missed the near path -- a
+   horizon voted too high, e.g. a frame whose bottom (a hood) is cut away, puts the seed
+   band on the far scene -- so the model is seeded once more on the nearer
+   ``reseed_rows`` and the road widest nearer the camera is kept (docs/experiments.md,
+   "Hood cut on slope-dev (session 12)").
 
 Confidence (0..1): with colour, the seed consistency times the agreement term
 ``min(1, IoU(colour road, geometric road) / full_agreement)`` times the contrast term
@@ -45,6 +51,7 @@ from bendpath_ros.core.forest.colour import (
     choose_seed,
     colour_road,
     seed_mask,
+    widest_row,
 )
 from bendpath_ros.core.forest.contour import ContourConfig, contour_lines
 from bendpath_ros.core.forest.evidence import EvidenceConfig, find_evidence
@@ -307,13 +314,19 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
         geo &= ~static
     seed = seed_mask((h, w), cfg.colour)
     col = None
+    widest, reseeded = float('nan'), False
     if cfg.use_colour and has_colour:
         feat = features(small, cfg.colour)
-        if cfg.colour.seed_source == 'geometry':
-            seed = geometric_seed((h, w), wedge_polygon(contour), horizon_y,
-                                  cfg.colour.seed_rows, cfg.colour.seed_core, static,
-                                  feat.green, cfg.colour.seed_candidates,
-                                  cfg.colour.centre_penalty, cfg.colour.seed_reach)
+        geometric = cfg.colour.seed_source == 'geometry'
+
+        def wedge_seed(rows: tuple[float, float]) -> np.ndarray:
+            return geometric_seed((h, w), wedge_polygon(contour), horizon_y, rows,
+                                  cfg.colour.seed_core, static, feat.green,
+                                  cfg.colour.seed_candidates, cfg.colour.centre_penalty,
+                                  cfg.colour.seed_reach)
+
+        if geometric:
+            seed = wedge_seed(cfg.colour.seed_rows)
         else:
             seed = choose_seed(small, cfg.colour)
             if static is not None:
@@ -323,6 +336,20 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
         if static is not None:
             allowed &= ~static
         col = colour_road(small, seed, allowed, cfg.colour, feat)
+        if geometric and cfg.colour.reseed_widest > 0:
+            # the visible ground ends where the excluded region (a hood) takes most of a row
+            seen = np.flatnonzero(2 * np.count_nonzero(allowed, axis=1) >= w)
+            bottom = int(seen[-1]) + 1 if len(seen) else h
+            widest = widest_row(col.mask, horizon_y, bottom)
+            if widest < cfg.colour.reseed_widest:
+                # widest far from the camera: the seed missed the near path (a horizon
+                # voted too high puts the seed band on the far scene); seed nearer
+                near_seed = wedge_seed(cfg.colour.reseed_rows)
+                near = colour_road(small, near_seed, allowed, cfg.colour, feat)
+                near_widest = widest_row(near.mask, horizon_y, bottom)
+                if near_widest > widest:
+                    seed, col, widest = near_seed, near, near_widest
+                    reseeded = True
     tick('colour')
 
     no_path = bool(cfg.no_path and col is not None and col.mask.any()
@@ -371,7 +398,7 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
         'colour_confidence': 0.0 if col is None else col.confidence,
         'colour_contrast': 0.0 if col is None else col.contrast,
         'road_fraction': float(road.mean()), 'agreement': agreement,
-        'no_path': no_path,
+        'no_path': no_path, 'widest_row': widest, 'reseeded': reseeded,
     }
     return SceneUnderstanding(method='forest', image_shape=(big_h, big_w), mask=mask,
                               surfaces=surfaces, confidence=confidence,
