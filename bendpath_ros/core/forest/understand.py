@@ -227,7 +227,9 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
         intermediate results at work resolution (``scale`` maps them back):
         ``p1``, ``trunk_pairs``, ``contour``, ``evidence``, ``surfaces_sj``,
         ``geometric_road``, ``colour_road``, ``horizon_y``, ``geometry_confidence``,
-        ``colour_confidence``.
+        ``colour_confidence``, ``widest_row`` (:func:`.colour.widest_row` of the colour
+        road; NaN without it) and ``reseeded`` (the colour road grew from the second,
+        nearer seed).
 
     Raises
     ------
