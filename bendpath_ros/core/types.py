@@ -50,9 +50,9 @@ MOTIONS = (MOTION_BRAKE, MOTION_ACCELERATE, MOTION_MAINTAIN)
 #: Table 3's "G -> 0" as a number (rad): a sloping gradient within +-2.5 deg is horizontal
 #: (maintain).  The paper gives no value.  2.5 deg lies between the grades a ground robot
 #: treats as level (within 1.5 deg: the road and trail grades that need no speed change)
-#: and as a slope (beyond 3 deg), and about one and a half of the cues' median magnitude
-#: error (1.2-1.8 deg on independent renderings, docs/slope.md) from a level path, so a
-#: level path read with a typical error stays in the band.
+#: and as a slope (beyond 3 deg), far enough from level that a level path read with the
+#: cues' typical magnitude error stays in the band (docs/slope.md; the values measured in
+#: docs/experiments.md, "Table 3's dead band, session 12").
 DEAD_BAND_RAD = math.radians(2.5)
 
 
