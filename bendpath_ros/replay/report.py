@@ -8,9 +8,10 @@ event, both reliable, so the k-th motion belongs to the k-th advice.
 
 "Clear" frames, on which the chosen motion is judged against the truth: the true slope is
 exactly 0 (flat) or at least ``clear_rad`` in magnitude, and the true motion has not
-changed during the last ``settle_s`` seconds (the session smooths the slope with a time
-constant of 0.3 s and the advisor has a hysteresis: the advice may lag a change of the
-truth for a moment; that lag is shown in the plot, not counted as an error).
+changed during the last ``settle_s`` seconds (the session smooths the slope, time
+constant ``SessionConfig.smoothing_tau``, and the advisor has a hysteresis: the advice may
+lag a change of the truth for a moment; that lag is shown in the plot, not counted as an
+error).
 
 Images are drawn with OpenCV only (no matplotlib in the package).
 """
