@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from bendpath_ros.core._config import param
 from bendpath_ros.core.lines import prepare_bgr
 
 __all__ = ['AppearanceConfig', 'AppearanceModel', 'Features', 'features', 'fit', 'StaticConfig',
@@ -308,33 +309,26 @@ def geometric_seed(shape: tuple[int, int], polygon: np.ndarray, horizon_y: float
 class StaticConfig:
     """Parameters of :class:`StaticRegion`."""
 
-    size: tuple[int, int] = field(default=(64, 48), metadata={
-        'description': 'working size (W, H) of the change statistics'})
-    min_frames: int = field(default=8, metadata={
-        'description': 'frames before any pixel can be static', 'range': (2, 10 ** 6)})
-    max_change: float = field(default=1.5, metadata={
-        'description': 'mean absolute grey change per frame (levels) below which a pixel '
-                       'is static', 'range': (0.0, 255.0)})
-    min_scene_change: float = field(default=5.0, metadata={
-        'description': 'the 90th percentile of the change in the lower half of the frame '
-                       'must reach this (levels) for the frame to count: the ground next '
-                       'to a moving vehicle changes, a standing robot shows no static region',
-        'range': (0.0, 255.0)})
-    min_width: int = field(default=3, metadata={
-        'description': 'static parts thinner than this (cells of the working size) are '
-                       'dropped (a morphological opening): the edges of a straight path do '
-                       'not move while driving straight, a vehicle part is a blob',
-        'range': (1, 64)})
-    bottom_only: bool = field(default=True, metadata={
-        'description': 'keep only the static parts connected to the bottom row (a hood, '
-                       'a bumper; not a uniform sky)'})
-    max_fraction: float = field(default=0.4, metadata={
-        'description': 'a static region larger than this share of the frame is no vehicle '
-                       'part (a textureless view): none is reported', 'range': (0.0, 1.0)})
-    cut_change: float = field(default=10.0, metadata={
-        'description': 'a frame whose static region changed by more than this (median, '
-                       'levels) is a cut -- another camera or mount: the statistics restart',
-        'range': (0.0, 255.0)})
+    size: tuple[int, int] = param((64, 48), 'working size (W, H) of the change statistics')
+    min_frames: int = param(8, 'frames before any pixel can be static', 2, 10 ** 6)
+    max_change: float = param(1.5, 'mean absolute grey change per frame (levels) below which '
+                              'a pixel is static', 0.0, 255.0)
+    min_scene_change: float = param(
+        5.0, 'the 90th percentile of the change in the lower half of the frame must reach '
+        'this (levels) for the frame to count: the ground next to a moving vehicle changes, '
+        'a standing robot shows no static region', 0.0, 255.0)
+    min_width: int = param(
+        3, 'static parts thinner than this (cells of the working size) are dropped (a '
+        'morphological opening): the edges of a straight path do not move while driving '
+        'straight, a vehicle part is a blob', 1, 64)
+    bottom_only: bool = param(True, 'keep only the static parts connected to the bottom row '
+                              '(a hood, a bumper; not a uniform sky)')
+    max_fraction: float = param(0.4, 'a static region larger than this share of the frame is '
+                                'no vehicle part (a textureless view): none is reported',
+                                0.0, 1.0)
+    cut_change: float = param(
+        10.0, 'a frame whose static region changed by more than this (median, levels) is a '
+        'cut -- another camera or mount: the statistics restart', 0.0, 255.0)
 
 
 class StaticRegion:

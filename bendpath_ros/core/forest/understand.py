@@ -201,6 +201,32 @@ def is_no_path(col: ColourRoad, allowed: np.ndarray, config: ForestConfig) -> bo
             and col.contrast < config.no_path_contrast)
 
 
+def _reseed_nearer(small: np.ndarray, seed: np.ndarray, col: ColourRoad,
+                   allowed: np.ndarray, horizon_y: float, feat, near_seed_of,
+                   cfg: ColourConfig) -> tuple[np.ndarray, ColourRoad, float, bool]:
+    """Seed the colour road again nearer the camera when it is widest far from it.
+
+    A path seen from a camera on it is widest near the camera; a road widest above
+    ``cfg.reseed_widest`` of the ground rows grew from a seed that missed the near path (a
+    horizon voted too high puts the seed band on the far scene).  ``near_seed_of()`` gives
+    the seed on ``cfg.reseed_rows``; the road that is widest nearer the camera is kept.
+    The visible ground ends where the excluded region (a hood) takes most of a row.
+    Return ``(seed, road, widest row share, reseeded)``.
+    """
+    h, w = allowed.shape
+    seen = np.flatnonzero(2 * np.count_nonzero(allowed, axis=1) >= w)
+    bottom = int(seen[-1]) + 1 if len(seen) else h
+    widest = widest_row(col.mask, horizon_y, bottom)
+    if widest >= cfg.reseed_widest:
+        return seed, col, widest, False
+    near_seed = near_seed_of()
+    near = colour_road(small, near_seed, allowed, cfg, feat)
+    near_widest = widest_row(near.mask, horizon_y, bottom)
+    if near_widest > widest:
+        return near_seed, near, near_widest, True
+    return seed, col, widest, False
+
+
 def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
                       segments: np.ndarray | None = None,
                       exclude: np.ndarray | None = None) -> SceneUnderstanding:
@@ -339,19 +365,9 @@ def understand_forest(image: np.ndarray, config: ForestConfig | None = None,
             allowed &= ~static
         col = colour_road(small, seed, allowed, cfg.colour, feat)
         if geometric and cfg.colour.reseed_widest > 0:
-            # the visible ground ends where the excluded region (a hood) takes most of a row
-            seen = np.flatnonzero(2 * np.count_nonzero(allowed, axis=1) >= w)
-            bottom = int(seen[-1]) + 1 if len(seen) else h
-            widest = widest_row(col.mask, horizon_y, bottom)
-            if widest < cfg.colour.reseed_widest:
-                # widest far from the camera: the seed missed the near path (a horizon
-                # voted too high puts the seed band on the far scene); seed nearer
-                near_seed = wedge_seed(cfg.colour.reseed_rows)
-                near = colour_road(small, near_seed, allowed, cfg.colour, feat)
-                near_widest = widest_row(near.mask, horizon_y, bottom)
-                if near_widest > widest:
-                    seed, col, widest = near_seed, near, near_widest
-                    reseeded = True
+            seed, col, widest, reseeded = _reseed_nearer(
+                small, seed, col, allowed, horizon_y, feat,
+                lambda: wedge_seed(cfg.colour.reseed_rows), cfg.colour)
     tick('colour')
 
     no_path = bool(cfg.no_path and col is not None and col.mask.any()
