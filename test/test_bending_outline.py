@@ -18,6 +18,7 @@ from bendpath_ros.core.path_outline import (
     _crest_vetoed,
     _g_between_rows,
     _hinge_fit,
+    _run_through,
     choose_slope,
     combine_verdicts,
     far_section_polygon,
@@ -526,6 +527,45 @@ def test_a_down_slope_behind_its_crest_brakes():
     v = outline_verdict(out, OutlineConfig(), SlopeConfig())
     assert v.kind == 'crest'
     assert v.slope_rad == pytest.approx(-math.atan(CAM_H / 5.0), abs=math.radians(1.0))
+
+
+def _path_with_a_trunk_of_its_colour() -> np.ndarray:
+    """Draw the level path of :func:`_draw` with a trunk of the planks' colour at the left border.
+
+    A root of the same colour joins the trunk's foot to the path below the rows
+    :func:`seed_plane` searches, so the path's colour region reaches the left border on
+    every row the trunk spans.
+    """
+    img, _ = _draw()
+    rng = np.random.default_rng(1)
+    trunk = np.zeros((H, W), bool)
+    trunk[int(0.3 * H):, :30] = True
+    trunk[int(0.975 * H):, :W // 2] = True
+    colour = np.array([60.0, 100.0, 150.0]) + rng.normal(0.0, 4.0, (int(trunk.sum()), 3))
+    img[trunk] = np.clip(colour, 0, 255).astype(np.uint8)
+    return img
+
+
+def test_a_trunk_of_the_path_colour_does_not_hide_the_seed():
+    img = _path_with_a_trunk_of_its_colour()
+    # the path's colour region reaches the border on every row: no row has two edges
+    assert seed_plane(img) is None
+    assert seeded_outline(img, VP2, OutlineConfig(seed_run=False)) is None
+    # each row's run of path pixels through the centre stops at the grass before the trunk
+    out = seeded_outline(img, VP2)
+    assert out is not None
+    assert out.profile.near_row == pytest.approx(Y_HORIZON, abs=4.0)
+    assert outline_verdict(out, OutlineConfig(), SlopeConfig()).kind == 'level'
+
+
+def test_the_run_through_the_centre_column():
+    m = np.array([[1, 1, 0, 1, 1, 1, 0, 1],
+                  [1, 1, 1, 1, 1, 1, 1, 1],
+                  [1, 1, 1, 0, 1, 1, 1, 1]], bool)
+    a, b = _run_through(m, 4)
+    assert a.tolist() == [3, 0, 4] and b.tolist() == [6, 8, 8]
+    a, b = _run_through(m, 3)               # an empty run where the centre is off
+    assert b[2] <= a[2]
 
 
 def test_no_seed_without_a_path_in_front():

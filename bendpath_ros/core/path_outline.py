@@ -165,6 +165,11 @@ class OutlineConfig:
                                  'edges, fraction of the image height', 0.3, 0.9)
     seed_rows: int = param(30, 'seed_plane: the lowest rows with both edges inside the image '
                            'used (on the image halved); 0 = all', 0, 1000)
+    seed_run: bool = param(True, 'seeded_outline: where a gate gives no seed plane, try it '
+                           "again with each row's edge points at the ends of the path "
+                           "pixels' run through the centre column (a trunk or verge of the "
+                           "path's colour that touches the path no longer carries the row "
+                           'to the image border)')
     seed_widen_trim: float = param(0.1, 'widen_trim of the outline on a seed plane (an edge '
                                    'that climbs a post or a trunk)', 0.0, 10.0)
     seed_level_reach: float = param(0.75, 'a seeded profile too weak to decide is kept as '
@@ -1183,8 +1188,8 @@ def _seed_distance(image: np.ndarray, cfg: OutlineConfig) -> np.ndarray | None:
     return _mahalanobis2(lab, mu, inv)
 
 
-def _seed_plane_from(d2: np.ndarray, shape: tuple[int, int], cfg: OutlineConfig
-                     ) -> EdgePlane | None:
+def _seed_plane_from(d2: np.ndarray, shape: tuple[int, int], cfg: OutlineConfig,
+                     run: bool = False) -> EdgePlane | None:
     """Return the near plane of :func:`seed_plane` from its distance map ``d2`` and gate."""
     h, w = int(shape[0]), int(shape[1])
     y_lo = int(cfg.seed_top_frac * h)
@@ -1200,9 +1205,14 @@ def _seed_plane_from(d2: np.ndarray, shape: tuple[int, int], cfg: OutlineConfig
     n_lab, comp = cv2.connectedComponents(near, connectivity=4)
     count = np.bincount(comp[box].reshape(-1), minlength=n_lab)
     count[0] = 0
+    if count.max() == 0:
+        return None
     m = comp[rows] == int(np.argmax(count))
-    a = np.where(m.any(axis=1), m.argmax(axis=1), 0)
-    b = np.where(m.any(axis=1), ws - m[:, ::-1].argmax(axis=1), ws)
+    if run:
+        a, b = _run_through(m, c)
+    else:
+        a = np.where(m.any(axis=1), m.argmax(axis=1), 0)
+        b = np.where(m.any(axis=1), ws - m[:, ::-1].argmax(axis=1), ws)
     good = m[:, c] & (a > 1) & (b < ws - 1) & (b - a > 0.1 * ws)
     if cfg.seed_rows > 0:
         # the lowest such rows: nearest the camera, on the near plane
@@ -1229,6 +1239,20 @@ def _seed_plane_from(d2: np.ndarray, shape: tuple[int, int], cfg: OutlineConfig
                      n_left=nl, n_right=nr, y_range=(float(pl[:, 0].min()), y_near))
 
 
+def _run_through(m: np.ndarray, c: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of the mask ``m`` the run of True pixels through column ``c``: ``(a, b)``.
+
+    ``a`` is the run's first column, ``b`` one past its last; an empty run (``b <= a``)
+    where ``m[:, c]`` is False.
+    """
+    ws = m.shape[1]
+    off_left = ~m[:, c::-1]                        # columns c, c-1, ..., 0
+    n_left = np.where(off_left.any(axis=1), off_left.argmax(axis=1), c + 1)
+    off_right = ~m[:, c:]
+    n_right = np.where(off_right.any(axis=1), off_right.argmax(axis=1), ws - c)
+    return c - n_left + 1, c + n_right
+
+
 def _scaled_plane(near: EdgePlane, s: float) -> EdgePlane:
     """``near`` in an image scaled by ``s`` (lines ``(a, b, c)`` -> ``(a, b, c s)``)."""
     def line(v):
@@ -1247,7 +1271,14 @@ def seeded_outline(image: np.ndarray, vp2: np.ndarray, config: OutlineConfig | N
     not kept (:func:`seeded_outline_kept`) or there is no seed, the tighter
     :attr:`OutlineConfig.seed_retry_tight_d2` (a verge of a colour close to the path's
     joins it), then the looser :attr:`OutlineConfig.seed_retry_loose_d2` (shadows and
-    texture cut the path).  The outline is tracked with
+    texture cut the path).  Where a gate's path component gives no seed plane (it reaches
+    the image border on the near rows through a trunk, a post or a verge of the path's
+    colour that touches the path), :attr:`OutlineConfig.seed_run` tries the gate again
+    with each row's edge points at the ends of its run of path pixels through the centre
+    column: the component's extremes stay first, as they bridge the holes that joints and
+    shadows leave inside a path (the run alone loses more frames than it gains,
+    docs/experiments.md, "Seeds for boardless paths, session 13").  The outline is
+    tracked with
     :attr:`OutlineConfig.seed_track_mode` and :attr:`OutlineConfig.seed_widen_trim`.
     """
     cfg = config or OutlineConfig()
@@ -1258,6 +1289,9 @@ def seeded_outline(image: np.ndarray, vp2: np.ndarray, config: OutlineConfig | N
     for gate in (cfg.seed_gate_d2, cfg.seed_retry_tight_d2, cfg.seed_retry_loose_d2):
         seed = (_seed_plane_from(d2, np.shape(image)[:2], replace(cfg, seed_gate_d2=gate))
                 if gate > 0 else None)
+        if seed is None and cfg.seed_run and gate > 0:
+            seed = _seed_plane_from(d2, np.shape(image)[:2], replace(cfg, seed_gate_d2=gate),
+                                    run=True)
         if seed is None:
             continue
         out = outline_slope(image, seed, vp2, track_cfg, slope_config)
