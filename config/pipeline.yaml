@@ -279,7 +279,7 @@ outline:
   # seed_plane: the lowest rows with both edges inside the image used (on the image halved); 0 = all [0, 1000]
   seed_rows: 30
   # seeded_outline: where a gate gives no seed plane, try it again with each row's edge points at the ends of the path pixels' run through the centre column (a trunk or verge of the path's colour that touches the path no longer carries the row to the image border)
-  seed_run: true
+  seed_run: false
   # widen_trim of the outline on a seed plane (an edge that climbs a post or a trunk) [0.0, 10.0]
   seed_widen_trim: 0.1
   # a seeded profile too weak to decide is kept as a weak level verdict when its fitted rows reach this fraction of the way to its near vanishing row; 0 = never [0.0, 2.0]

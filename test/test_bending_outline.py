@@ -552,7 +552,7 @@ def test_a_trunk_of_the_path_colour_does_not_hide_the_seed():
     assert seed_plane(img) is None
     assert seeded_outline(img, VP2, OutlineConfig(seed_run=False)) is None
     # each row's run of path pixels through the centre stops at the grass before the trunk
-    out = seeded_outline(img, VP2)
+    out = seeded_outline(img, VP2, OutlineConfig(seed_run=True))
     assert out is not None
     assert out.profile.near_row == pytest.approx(Y_HORIZON, abs=4.0)
     assert outline_verdict(out, OutlineConfig(), SlopeConfig()).kind == 'level'

@@ -165,7 +165,7 @@ class OutlineConfig:
                                  'edges, fraction of the image height', 0.3, 0.9)
     seed_rows: int = param(30, 'seed_plane: the lowest rows with both edges inside the image '
                            'used (on the image halved); 0 = all', 0, 1000)
-    seed_run: bool = param(True, 'seeded_outline: where a gate gives no seed plane, try it '
+    seed_run: bool = param(False, 'seeded_outline: where a gate gives no seed plane, try it '
                            "again with each row's edge points at the ends of the path "
                            "pixels' run through the centre column (a trunk or verge of the "
                            "path's colour that touches the path no longer carries the row "
@@ -1276,8 +1276,10 @@ def seeded_outline(image: np.ndarray, vp2: np.ndarray, config: OutlineConfig | N
     colour that touches the path), :attr:`OutlineConfig.seed_run` tries the gate again
     with each row's edge points at the ends of its run of path pixels through the centre
     column: the component's extremes stay first, as they bridge the holes that joints and
-    shadows leave inside a path (the run alone loses more frames than it gains,
-    docs/experiments.md, "Seeds for boardless paths, session 13").  The outline is
+    shadows leave inside a path.  Off by default: it answers a few more rendered frames
+    and real level roads, but on real trail frames with a vehicle hood its seeds are the
+    hood's and their outlines are tracked and dropped, at about 15 ms a frame
+    (docs/experiments.md, "Seeds for boardless paths, session 13").  The outline is
     tracked with
     :attr:`OutlineConfig.seed_track_mode` and :attr:`OutlineConfig.seed_widen_trim`.
     """
