@@ -275,7 +275,6 @@ def time_size_scaling(repeat: int, count: int) -> list[dict]:
     return rows
 
 
-
 # --------------------------------------------------------------------------- releases
 
 # Runs in a worker process with one checkout first on sys.path; uses only API that every

@@ -1159,7 +1159,8 @@ def seed_plane(image: np.ndarray, config: OutlineConfig | None = None) -> EdgePl
     """
     cfg = config or OutlineConfig()
     d2 = _seed_distance(image, cfg)
-    return None if d2 is None else _seed_plane_from(d2, np.shape(image)[:2], cfg)
+    return None if d2 is None else _seed_plane_from(d2, np.shape(image)[:2], cfg,
+                                                    cfg.seed_gate_d2)
 
 
 def _seed_box(h: int, w: int, y_lo: int) -> tuple[slice, slice]:
@@ -1189,13 +1190,17 @@ def _seed_distance(image: np.ndarray, cfg: OutlineConfig) -> np.ndarray | None:
 
 
 def _seed_plane_from(d2: np.ndarray, shape: tuple[int, int], cfg: OutlineConfig,
-                     run: bool = False) -> EdgePlane | None:
-    """Return the near plane of :func:`seed_plane` from its distance map ``d2`` and gate."""
+                     gate: float, run: bool = False) -> EdgePlane | None:
+    """Return the near plane of :func:`seed_plane` from its distance map ``d2`` and ``gate``.
+
+    ``run``: each row's edge points are the ends of its run through the centre column
+    (:func:`_run_through`) instead of the path component's extreme pixels on the row.
+    """
     h, w = int(shape[0]), int(shape[1])
     y_lo = int(cfg.seed_top_frac * h)
     hs, ws = d2.shape[:2]
     box = _seed_box(h, w, y_lo)
-    near = (d2 < cfg.seed_gate_d2).astype(np.uint8)
+    near = (d2 < gate).astype(np.uint8)
     near = cv2.morphologyEx(near, cv2.MORPH_CLOSE, np.ones((3, 5), np.uint8))
     rows = np.arange(1, min(hs, (int(0.97 * h) - y_lo) // 2))
     c = ws // 2
@@ -1208,11 +1213,7 @@ def _seed_plane_from(d2: np.ndarray, shape: tuple[int, int], cfg: OutlineConfig,
     if count.max() == 0:
         return None
     m = comp[rows] == int(np.argmax(count))
-    if run:
-        a, b = _run_through(m, c)
-    else:
-        a = np.where(m.any(axis=1), m.argmax(axis=1), 0)
-        b = np.where(m.any(axis=1), ws - m[:, ::-1].argmax(axis=1), ws)
+    a, b = _run_through(m, c) if run else _row_extremes(m)
     good = m[:, c] & (a > 1) & (b < ws - 1) & (b - a > 0.1 * ws)
     if cfg.seed_rows > 0:
         # the lowest such rows: nearest the camera, on the near plane
@@ -1237,6 +1238,17 @@ def _seed_plane_from(d2: np.ndarray, shape: tuple[int, int], cfg: OutlineConfig,
         return None
     return EdgePlane(vp=vp, left=np.array([1.0, -al, -bl]), right=np.array([1.0, -ar, -br]),
                      n_left=nl, n_right=nr, y_range=(float(pl[:, 0].min()), y_near))
+
+
+def _row_extremes(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of the mask ``m`` its first True column and one past its last: ``(a, b)``.
+
+    ``(0, W)`` on a row without a True pixel.
+    """
+    ws = m.shape[1]
+    hit = m.any(axis=1)
+    return (np.where(hit, m.argmax(axis=1), 0),
+            np.where(hit, ws - m[:, ::-1].argmax(axis=1), ws))
 
 
 def _run_through(m: np.ndarray, c: int) -> tuple[np.ndarray, np.ndarray]:
@@ -1288,12 +1300,13 @@ def seeded_outline(image: np.ndarray, vp2: np.ndarray, config: OutlineConfig | N
     d2 = _seed_distance(image, cfg)        # the same for every gate
     if d2 is None:
         return None
+    shape = np.shape(image)[:2]
     for gate in (cfg.seed_gate_d2, cfg.seed_retry_tight_d2, cfg.seed_retry_loose_d2):
-        seed = (_seed_plane_from(d2, np.shape(image)[:2], replace(cfg, seed_gate_d2=gate))
-                if gate > 0 else None)
-        if seed is None and cfg.seed_run and gate > 0:
-            seed = _seed_plane_from(d2, np.shape(image)[:2], replace(cfg, seed_gate_d2=gate),
-                                    run=True)
+        if gate <= 0:
+            continue
+        seed = _seed_plane_from(d2, shape, cfg, gate)
+        if seed is None and cfg.seed_run:
+            seed = _seed_plane_from(d2, shape, cfg, gate, run=True)
         if seed is None:
             continue
         out = outline_slope(image, seed, vp2, track_cfg, slope_config)
