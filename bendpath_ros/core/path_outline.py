@@ -1288,9 +1288,8 @@ def seeded_outline(image: np.ndarray, vp2: np.ndarray, config: OutlineConfig | N
     colour that touches the path), :attr:`OutlineConfig.seed_run` tries the gate again
     with each row's edge points at the ends of its run of path pixels through the centre
     column: the component's extremes stay first, as they bridge the holes that joints and
-    shadows leave inside a path.  Off by default: it answers a few more rendered frames
-    and real level roads, but on real trail frames with a vehicle hood its seeds are the
-    hood's and their outlines are tracked and dropped, at about 15 ms a frame
+    shadows leave inside a path.  Off by default: where the seed box lies on a vehicle
+    hood the runs are the hood's rows, and their outlines are tracked only to be dropped
     (docs/experiments.md, "Seeds for boardless paths, session 13").  The outline is
     tracked with
     :attr:`OutlineConfig.seed_track_mode` and :attr:`OutlineConfig.seed_widen_trim`.
