@@ -117,6 +117,9 @@ def test_the_command_line_writes_the_records(tiny, tmp_path, capsys):
     data = json.loads(out.read_text())
     assert [r['id'] for r in data['records']] == list(IDS[:3])
     assert main([str(tmp_path / 'missing')]) == 2
+    # a misspelt variation is named on stderr with the known ones, not a traceback
+    assert main([str(tiny), '--variants', 'hood_cut']) == 2
+    assert "'hood_cut'" in capsys.readouterr().err
 
 
 def test_help_prints(capsys):

@@ -513,6 +513,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     methods = METHODS if args.method == 'all' else (args.method,)
     variants = (VARIANTS if args.variants == 'all' else () if args.variants == 'none'
                 else tuple(v.strip() for v in args.variants.split(',')))
+    unknown = [v for v in variants if v not in VARIANTS]
+    if unknown:
+        print(f'mask_robustness: unknown camera variation(s) {unknown}; known: '
+              f"{', '.join(VARIANTS)}", file=sys.stderr)
+        return 2
     held = fixed_split(sequences_of([f.id for f in frames]))
     select = {'all': np.ones(len(frames), bool), 'dev': ~held, 'held-out': held}[args.frames]
     if args.limit:
