@@ -117,6 +117,16 @@ def test_the_command_line_writes_the_records(tiny, tmp_path, capsys):
     data = json.loads(out.read_text())
     assert [r['id'] for r in data['records']] == list(IDS[:3])
     assert main([str(tmp_path / 'missing')]) == 2
+    # the methods run with a pipeline file's configuration when one is named
+    cfg = tmp_path / 'p.yaml'
+    cfg.write_text('forest:\n  use_colour: false\n')
+    out2 = tmp_path / 'r2.json'
+    assert main([str(tiny), '--method', 'forest', '--variants', 'none', '--frames',
+                 'held-out', '--pipeline-config', str(cfg), '--json', str(out2)]) == 0
+    capsys.readouterr()
+    colour_off = json.loads(out2.read_text())['records']
+    assert [r['orig']['forest'] for r in colour_off] != [r['orig']['forest']
+                                                       for r in data['records']]
     # a misspelt variation is named on stderr with the known ones, not a traceback
     assert main([str(tiny), '--variants', 'hood_cut']) == 2
     assert "'hood_cut'" in capsys.readouterr().err

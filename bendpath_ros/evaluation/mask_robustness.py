@@ -31,7 +31,7 @@ Usage::
 
     python -m bendpath_ros.evaluation.mask_robustness ../shared/data/ycor-dev \\
         --method all --jobs 1 [--frames dev|held-out|all] [--variants none|all|NAME,...]
-        [--json OUT.json] [--stream]
+        [--json OUT.json] [--stream] [--pipeline-config YAML]
 
 ``--stream`` plays every sequence (id order) as a stream: the static region of
 :class:`~bendpath_ros.core.session.PerceptionSession` (a hood seen over the frames) is
@@ -504,6 +504,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument('--json', metavar='OUT', help='write the per-frame records')
     ap.add_argument('--stream', action='store_true',
                     help='play every sequence in id order as a stream (static region on)')
+    from bendpath_ros.cli.segment import add_pipeline_config_argument
+    add_pipeline_config_argument(ap)
     args = ap.parse_args(argv)
     try:
         frames = open_frames(args.data)
@@ -532,7 +534,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     t0 = time.perf_counter()
     data = evaluate_masks(frames, methods, variants, jobs=args.jobs, select=select,
-                          progress=progress, stream=args.stream)
+                          progress=progress, stream=args.stream, config=args.pipeline_config)
     print(f'# mask robustness: {args.data} ({len(data["records"])} frames, '
           f'{time.perf_counter() - t0:.0f} s)\n')
     print(summary_tables(data))
