@@ -558,6 +558,42 @@ def test_a_trunk_of_the_path_colour_does_not_hide_the_seed():
     assert outline_verdict(out, OutlineConfig(), SlopeConfig()).kind == 'level'
 
 
+def _path_behind_a_hood() -> tuple[np.ndarray, np.ndarray]:
+    """Draw the level path of :func:`_draw` behind a dark hood; return it and the hood.
+
+    The hood (an ellipse over the bottom 15 % in the middle) covers the seed box; its
+    outline converges upwards like a path's edges, to a point far below the horizon.
+    """
+    img, _ = _draw()
+    yy, xx = np.mgrid[0:H, 0:W]
+    hood = ((xx - W / 2) / (0.7 * W)) ** 2 + ((yy - 1.25 * H) / (0.4 * H)) ** 2 < 1
+    rng = np.random.default_rng(2)
+    colour = np.array([60.0, 60.0, 70.0]) + rng.normal(0.0, 3.0, (int(hood.sum()), 3))
+    img[hood] = np.clip(colour, 0, 255).astype(np.uint8)
+    return img, hood
+
+
+def test_an_excluded_hood_is_neither_seed_colour_nor_edge():
+    img, hood = _path_behind_a_hood()
+    # seeded in the hood, the near plane is the hood's outline (vanishing far below the
+    # horizon) and the level path reads as a slope
+    plane = seed_plane(img)
+    assert plane is None or abs(plane.vp[1] / plane.vp[2] - Y_HORIZON) > 50.0
+    # with the hood excluded (a static region of the stream) the seed is the path above it
+    plane = seed_plane(img, exclude=hood)
+    assert plane is not None
+    vp = plane.vp / plane.vp[2]
+    assert vp[0] == pytest.approx(CX, abs=4.0) and vp[1] == pytest.approx(Y_HORIZON, abs=6.0)
+    assert plane.y_range[1] < np.flatnonzero(hood[:, W // 2])[0]
+    out = seeded_outline(img, VP2, exclude=hood)
+    assert out is not None
+    assert outline_verdict(out, OutlineConfig(), SlopeConfig()).kind == 'level'
+    # nothing excluded: the same as no exclusion
+    none = np.zeros((H, W), bool)
+    a, b = seed_plane(img, exclude=none), seed_plane(img)
+    assert (a is None) == (b is None) and (a is None or np.array_equal(a.vp, b.vp))
+
+
 def test_the_run_through_the_centre_column():
     m = np.array([[1, 1, 0, 1, 1, 1, 0, 1],
                   [1, 1, 1, 1, 1, 1, 1, 1],
@@ -582,3 +618,11 @@ def test_the_pipeline_decides_a_boardless_frame_by_its_outline(deg, motion):
     d = res.slope_decision
     assert res.details['board_planes'] == []
     assert d.verdict.cue == 'outline' and d.candidate_motion == motion
+
+
+@pytest.mark.parametrize('method', ['bending', 'auto'])
+def test_the_pipeline_hands_the_static_region_to_the_seeded_outline(method):
+    from bendpath_ros.core.pipeline import understand
+    img, hood = _path_behind_a_hood()
+    d = understand(img, method, exclude=hood).slope_decision
+    assert d.verdict.cue == 'outline' and d.candidate_motion == 'maintain'

@@ -80,7 +80,7 @@ import numpy as np
 
 from bendpath_ros.core.forest import ForestConfig, understand_forest
 from bendpath_ros.core.lines import detect_segments
-from bendpath_ros.core.methods import METHODS, takes_segments
+from bendpath_ros.core.methods import METHODS, takes_exclude, takes_segments
 from bendpath_ros.core.types import PATH_LABELS, Label, SceneUnderstanding, Surface
 
 
@@ -357,8 +357,8 @@ def understand_auto(image: np.ndarray, config,
     which bounds the time of ``auto``; then ``slope_rad`` / ``motion`` are None.
     Otherwise (always with the default gate of 1) the bending method runs on the pipeline
     config and both are fused.  ``exclude`` (a static region of the stream) is kept out
-    of the forest road and its seed; the bending method traces lines and takes no seed
-    (:func:`~bendpath_ros.core.pipeline.understand` clears its path labels there).
+    of the forest road and its seed and of the bending method's colour-seeded outline
+    (:func:`~bendpath_ros.core.pipeline.understand` clears every path label there).
 
     Each method detects its own line segments at its own scale: the bending method on
     the frame (``config.lines``: its far, thin boards and rails need the resolution), the
@@ -386,8 +386,11 @@ def understand_auto(image: np.ndarray, config,
     bending = None
     run_bending = ucfg.bending_gate >= 1.0 or forest.confidence < ucfg.bending_gate
     if run_bending and 'bending' in METHODS:
-        bending = (METHODS['bending'](image, config) if segments is None
-                   else METHODS['bending'](image, config, segments=segments))
+        run = METHODS['bending']
+        kwargs = {} if segments is None else {'segments': segments}
+        if exclude is not None and takes_exclude(run):
+            kwargs['exclude'] = exclude
+        bending = run(image, config, **kwargs)
     result = fuse(forest, bending, ucfg)
     if segments is None:
         return result

@@ -1139,7 +1139,8 @@ def _fit_x_of_y(y: np.ndarray, x: np.ndarray) -> tuple[float, float, int]:
     return float(a), float(b), int(keep.sum())
 
 
-def seed_plane(image: np.ndarray, config: OutlineConfig | None = None) -> EdgePlane | None:
+def seed_plane(image: np.ndarray, config: OutlineConfig | None = None,
+               exclude: np.ndarray | None = None) -> EdgePlane | None:
     """Find a near path plane from the colour of the ground just in front of the camera.
 
     For frames where :func:`~bendpath_ros.core.slope.board_edge_planes` finds no board
@@ -1158,23 +1159,57 @@ def seed_plane(image: np.ndarray, config: OutlineConfig | None = None) -> EdgePl
     upwards or the vanishing point is not above the rows.
     """
     cfg = config or OutlineConfig()
-    d2 = _seed_distance(image, cfg)
-    return None if d2 is None else _seed_plane_from(d2, np.shape(image)[:2], cfg,
+    sd = _seed_distance(image, cfg, exclude)
+    return None if sd is None else _seed_plane_from(sd, np.shape(image)[:2], cfg,
                                                     cfg.seed_gate_d2)
 
 
-def _seed_box(h: int, w: int, y_lo: int) -> tuple[slice, slice]:
-    """Return the bottom-centre seed box of :func:`seed_plane` (halved rows below ``y_lo``)."""
-    return np.s_[(int(0.88 * h) - y_lo) // 2:(int(0.98 * h) - y_lo) // 2,
+@dataclass(frozen=True)
+class _SeedDistance:
+    """The seed's distance map on the halved rows below ``seed_top_frac * H``.
+
+    ``d2``: squared Mahalanobis distance to the seed box's Lab Gaussian (infinite on
+    excluded pixels); ``bottom``: the row below the visible ground (full resolution; the
+    image height without an excluded region); ``excluded``: the excluded pixels on the
+    halved rows, or None.
+    """
+
+    d2: np.ndarray
+    bottom: int
+    excluded: np.ndarray | None
+
+
+def _seed_box(h: int, w: int, y_lo: int, bottom: int | None = None) -> tuple[slice, slice]:
+    """Return the bottom-centre seed box of :func:`seed_plane` (halved rows below ``y_lo``).
+
+    Rows 88-98 % of the way down to ``bottom`` (the visible ground's end; ``h`` by default).
+    """
+    b = h if bottom is None else bottom
+    return np.s_[max(int(0.88 * b) - y_lo, 0) // 2:max(int(0.98 * b) - y_lo, 2) // 2,
                  int(0.42 * w) // 2:int(0.58 * w) // 2]
 
 
-def _seed_distance(image: np.ndarray, cfg: OutlineConfig) -> np.ndarray | None:
-    """Squared Mahalanobis distance to the seed box's Lab Gaussian (:func:`seed_plane`).
+def _visible_bottom(excluded: np.ndarray, h: int, w: int, y_lo: int) -> int:
+    """Return the row below the visible ground (full resolution).
+
+    That is the first halved row whose box columns (42-58 % of the width) are mostly
+    excluded (a hood in front of the camera); the image height when there is none.
+    """
+    cols = excluded[:, int(0.42 * w) // 2:int(0.58 * w) // 2]
+    blocked = np.flatnonzero(cols.mean(axis=1) >= 0.5)
+    return h if not blocked.size else min(h, y_lo + 2 * int(blocked[0]))
+
+
+def _seed_distance(image: np.ndarray, cfg: OutlineConfig,
+                   exclude: np.ndarray | None = None) -> _SeedDistance | None:
+    """Return the seed box's Lab Gaussian as a distance map (:func:`seed_plane`), or None.
 
     On the rows below ``seed_top_frac * H``, the image halved; it does not depend on the
     gate ``seed_gate_d2``, so :func:`seeded_outline` computes it once for all its gates.
-    None for an image smaller than 32 pixels.
+    ``exclude`` (H, W) bool (a vehicle part found over a stream): its pixels are never
+    path, and the seed box moves up to the visible ground above it.  None for an image
+    smaller than 32 pixels, or when less than a tenth of the rows below ``seed_top_frac``
+    stay visible.
     """
     if np.ndim(image) < 2 or min(np.shape(image)[:2]) < 32:
         return None
@@ -1185,24 +1220,45 @@ def _seed_distance(image: np.ndarray, cfg: OutlineConfig) -> np.ndarray | None:
     # (y_lo + 2 i + 0.5, 2 j + 0.5)
     lab = cv2.cvtColor(cv2.pyrDown(img[y_lo:]), cv2.COLOR_BGR2Lab).astype(np.float32)
     lab[..., 0] *= cfg.lightness_weight
-    mu, inv, _ = _gaussian(lab[_seed_box(h, w, y_lo)].reshape(-1, 3))
-    return _mahalanobis2(lab, mu, inv)
+    excluded, bottom = None, h
+    if exclude is not None and np.any(exclude):
+        excluded = cv2.resize(np.asarray(exclude, np.uint8)[y_lo:],
+                              (lab.shape[1], lab.shape[0]),
+                              interpolation=cv2.INTER_NEAREST).astype(bool)
+        bottom = _visible_bottom(excluded, h, w, y_lo)
+        if bottom - y_lo < 0.1 * (h - y_lo):
+            return None
+    box = lab[_seed_box(h, w, y_lo, bottom)]
+    if excluded is not None:
+        box = box[~excluded[_seed_box(h, w, y_lo, bottom)]]
+        if len(box) < 8:
+            return None
+    mu, inv, _ = _gaussian(box.reshape(-1, 3))
+    d2 = _mahalanobis2(lab, mu, inv)
+    if excluded is not None:
+        d2[excluded] = np.inf
+    return _SeedDistance(d2, bottom, excluded)
 
 
-def _seed_plane_from(d2: np.ndarray, shape: tuple[int, int], cfg: OutlineConfig,
+def _seed_plane_from(sd: _SeedDistance, shape: tuple[int, int], cfg: OutlineConfig,
                      gate: float, run: bool = False) -> EdgePlane | None:
-    """Return the near plane of :func:`seed_plane` from its distance map ``d2`` and ``gate``.
+    """Return the near plane of :func:`seed_plane` from its distance map and ``gate``.
 
     ``run``: each row's edge points are the ends of its run through the centre column
     (:func:`_run_through`) instead of the path component's extreme pixels on the row.
+    A row whose edge point borders an excluded pixel has no edge there (it is the
+    excluded part's outline).
     """
     h, w = int(shape[0]), int(shape[1])
     y_lo = int(cfg.seed_top_frac * h)
+    d2 = sd.d2
     hs, ws = d2.shape[:2]
-    box = _seed_box(h, w, y_lo)
+    box = _seed_box(h, w, y_lo, sd.bottom)
     near = (d2 < gate).astype(np.uint8)
     near = cv2.morphologyEx(near, cv2.MORPH_CLOSE, np.ones((3, 5), np.uint8))
-    rows = np.arange(1, min(hs, (int(0.97 * h) - y_lo) // 2))
+    if sd.excluded is not None:
+        near[sd.excluded] = 0
+    rows = np.arange(1, min(hs, (int(0.97 * sd.bottom) - y_lo) // 2))
     c = ws // 2
     # the path: the component of path-coloured pixels that holds most of the box; its
     # leftmost and rightmost pixel per row are the edge points (holes inside -- shadows,
@@ -1215,6 +1271,10 @@ def _seed_plane_from(d2: np.ndarray, shape: tuple[int, int], cfg: OutlineConfig,
     m = comp[rows] == int(np.argmax(count))
     a, b = _run_through(m, c) if run else _row_extremes(m)
     good = m[:, c] & (a > 1) & (b < ws - 1) & (b - a > 0.1 * ws)
+    if sd.excluded is not None:
+        ex = sd.excluded[rows]
+        r = np.arange(len(rows))
+        good &= ~ex[r, np.clip(a - 1, 0, ws - 1)] & ~ex[r, np.clip(b, 0, ws - 1)]
     if cfg.seed_rows > 0:
         # the lowest such rows: nearest the camera, on the near plane
         good &= np.cumsum(good[::-1])[::-1] <= cfg.seed_rows
@@ -1276,7 +1336,8 @@ def _scaled_plane(near: EdgePlane, s: float) -> EdgePlane:
 
 
 def seeded_outline(image: np.ndarray, vp2: np.ndarray, config: OutlineConfig | None = None,
-                   slope_config: SlopeConfig | None = None) -> OutlineSlope | None:
+                   slope_config: SlopeConfig | None = None,
+                   exclude: np.ndarray | None = None) -> OutlineSlope | None:
     """Return the outline seeded by :func:`seed_plane`, or None when none is kept.
 
     The seed's colour gate :attr:`OutlineConfig.seed_gate_d2` first; when its outline is
@@ -1296,7 +1357,7 @@ def seeded_outline(image: np.ndarray, vp2: np.ndarray, config: OutlineConfig | N
     """
     cfg = config or OutlineConfig()
     track_cfg = replace(cfg, track_mode=cfg.seed_track_mode, widen_trim=cfg.seed_widen_trim)
-    d2 = _seed_distance(image, cfg)        # the same for every gate
+    d2 = _seed_distance(image, cfg, exclude)        # the same for every gate
     if d2 is None:
         return None
     shape = np.shape(image)[:2]

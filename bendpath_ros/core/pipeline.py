@@ -542,12 +542,16 @@ def _rise_checked(verdicts: dict, image: np.ndarray, near: EdgePlane, scfg: Slop
 
 
 def understand_bending(image: np.ndarray, config: PipelineConfig,
-                       segments: np.ndarray | None = None) -> SceneUnderstanding:
+                       segments: np.ndarray | None = None,
+                       exclude: np.ndarray | None = None) -> SceneUnderstanding:
     """Run the bending method of the paper (Sec. 3); see :func:`understand`.
 
     ``segments`` are the frame's line segments (Eq. 1) when a caller already detected them
     with ``config.lines`` (the ``auto`` method detects once and shares them with the
-    forest method); None detects them here.
+    forest method); None detects them here.  ``exclude`` (H, W) bool, a static region of
+    the stream (a vehicle hood): the outline seeded from the colour in front of the
+    camera (:func:`~bendpath_ros.core.path_outline.seeded_outline`) takes its colour and
+    its near edges from the visible ground above it, never from it.
     """
     timer = _Timer()
     shape = (int(image.shape[0]), int(image.shape[1]))
@@ -683,7 +687,8 @@ def understand_bending(image: np.ndarray, config: PipelineConfig,
             and (outline is None or outline.profile is None)):
         # No board plane, or no outline from it: the outline seeded from the colour in
         # front of the camera; only a kept one (path_outline.seeded_outline_kept) is used.
-        outline = seeded_outline(image, van.vp2, cfg.outline, cfg.slope) or outline
+        outline = seeded_outline(image, van.vp2, cfg.outline, cfg.slope,
+                                 exclude=exclude) or outline
     verdicts['outline'] = outline_verdict(outline, cfg.outline, cfg.slope)
     if planes and not outline_decides(outline, cfg.outline):
         # Texture gradient of the transverse boards (slope.board_width_slope); the far band

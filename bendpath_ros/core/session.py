@@ -51,7 +51,8 @@ adds what needs time:
   :class:`~bendpath_ros.core.appearance.StaticRegion` (the static pixels connected to the
   bottom row, after ``min_frames`` moving frames); while it holds pixels they go to
   :func:`~bendpath_ros.core.pipeline.understand` as ``exclude``: the forest road's colour
-  seed and road leave them out and no method's mask calls them path.  A single image,
+  seed and road and the slope's colour-seeded path outline leave them out, and no
+  method's mask calls them path.  A single image,
   the first frames of a stream and a stream without such a part run exactly as before.
   It restarts with the session, after a gap of more than ``static_max_gap`` seconds,
   on a new image size and at a cut (the static region itself changes: another camera
