@@ -626,3 +626,30 @@ def test_the_pipeline_hands_the_static_region_to_the_seeded_outline(method):
     img, hood = _path_behind_a_hood()
     d = understand(img, method, exclude=hood).slope_decision
     assert d.verdict.cue == 'outline' and d.candidate_motion == 'maintain'
+
+
+def test_step_responses_by_blocks_follow_their_definition_in_any_order():
+    from bendpath_ros.core.path_outline import _StepSums
+    rng = np.random.default_rng(4)
+    score = rng.uniform(-8.0, 8.0, (70, 90)).astype(np.float32)
+    score[:, :20] = -8.0                                   # a clipped side, as path_score
+    for k in (1, 3, 5):
+        # the definition: inside minus outside box mean where inside > 0 > outside, the
+        # columns beyond the image ground (-8)
+        pad = np.pad(score.astype(np.float64), ((0, 0), (k, k)), constant_values=-8.0)
+        x = np.arange(90)
+        inner = np.stack([pad[:, k + x + i] for i in range(k)]).mean(0)     # x .. x+k-1
+        outer = np.stack([pad[:, x + i] for i in range(k)]).mean(0)         # x-k .. x-1
+        want_left = np.where((inner > 0) & (outer < 0), inner - outer, 0.0)
+        r_in = np.stack([pad[:, x + 1 + i] for i in range(k)]).mean(0)      # x-k+1 .. x
+        r_out = np.stack([pad[:, k + x + 1 + i] for i in range(k)]).mean(0)  # x+1 .. x+k
+        want_right = np.where((r_in > 0) & (r_out < 0), r_in - r_out, 0.0)
+        steps = _StepSums(score, k)
+        lazy = [steps.rows(j) for j in (69, 40, 3)]         # bottom first, as the tracker
+        left, right = steps.maps()
+        assert np.allclose(left, want_left, atol=1e-4)
+        assert np.allclose(right, want_right, atol=1e-4)
+        for (lj, rj), j in zip(lazy, (69, 40, 3), strict=True):
+            assert np.array_equal(lj, left[j]) and np.array_equal(rj, right[j])
+        whole = _StepSums(score, k).maps()                  # all at once: the same values
+        assert np.array_equal(whole[0], left) and np.array_equal(whole[1], right)

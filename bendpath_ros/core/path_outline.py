@@ -359,33 +359,6 @@ def path_score(image: np.ndarray, near: EdgePlane, config: OutlineConfig | None 
     return out
 
 
-def _step_maps(score: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Left / right edge step responses ``(H, W)`` and the row-wise integral of ``score``.
-
-    ``left[y, x]``: mean of ``score[y, x:x+k]`` minus mean of ``score[y, x-k:x]`` where the
-    inside is path-like (> 0) and the outside ground-like (< 0), else 0; ``right`` mirrored
-    (inside ``x-k+1..x``).  Columns beyond the image count as ground.  The integral has
-    ``W + 1`` columns: ``sum(score[y, a:b]) = cs[y, b] - cs[y, a]``.
-    """
-    h, w = score.shape
-    pad = k + 1
-    padded = np.pad(score, ((0, 0), (pad, pad)), constant_values=-_SCORE_CLIP)
-    cs = np.zeros((h, w + 2 * pad + 1), np.float32)
-    np.cumsum(padded, axis=1, dtype=np.float32, out=cs[:, 1:])
-    inv_k = np.float32(1.0 / k)
-
-    def part(a: int) -> np.ndarray:        # cs[:, x + pad + a] for x = 0..w (w + 1 columns)
-        return cs[:, pad + a:pad + a + w + 1]
-    mid, ahead, behind = part(0), part(k), part(-k)
-    after = (ahead - mid) * inv_k          # score[x : x+k]
-    before = (mid - behind) * inv_k        # score[x-k : x]
-    # the right edge's inside score[x-k+1 : x+1] is ``before`` one column on, its outside
-    # score[x+1 : x+1+k] ``after`` one column on (the same sums, so computed once)
-    left = _gated_step(after[:, :w], before[:, :w])
-    right = _gated_step(before[:, 1:], after[:, 1:])
-    return left, right, cs[:, pad:pad + w + 1]
-
-
 def _gated_step(inside: np.ndarray, outside: np.ndarray) -> np.ndarray:
     """``inside - outside`` where ``inside > 0 > outside``, else +0.0 (float32).
 
@@ -397,6 +370,60 @@ def _gated_step(inside: np.ndarray, outside: np.ndarray) -> np.ndarray:
     out *= (inside > 0) & (outside < 0)
     out += np.float32(0.0)
     return out
+
+
+class _StepSums:
+    """Left / right edge step responses of a score band, computed where a tracker reads them.
+
+    ``left[y, x]``: mean of ``score[y, x:x+k]`` minus mean of ``score[y, x-k:x]`` where the
+    inside is path-like (> 0) and the outside ground-like (< 0), else 0; ``right`` mirrored
+    (inside ``x-k+1..x``).  Columns beyond the image count as ground.  The responses are
+    computed in blocks of :attr:`BLOCK` rows, on first use: the row tracker starts at the
+    band's bottom row and often stops long before its top, the dynamic-programming
+    tracker asks for all of them (:meth:`maps`).  Every block is computed with the same
+    float32 operations, so the values do not depend on which rows were asked for first.
+    """
+
+    BLOCK = 32
+
+    def __init__(self, score: np.ndarray, k: int) -> None:
+        self.score = score
+        self.k, self.h, self.w = int(k), int(score.shape[0]), int(score.shape[1])
+        self._left = np.empty((self.h, self.w), np.float32)
+        self._right = np.empty((self.h, self.w), np.float32)
+        self._done = np.zeros(-(-self.h // self.BLOCK), bool)
+
+    def _compute(self, blk: int) -> None:
+        r0, r1 = blk * self.BLOCK, min((blk + 1) * self.BLOCK, self.h)
+        k, w, pad = self.k, self.w, self.k + 1
+        padded = np.pad(self.score[r0:r1], ((0, 0), (pad, pad)), constant_values=-_SCORE_CLIP)
+        cs = np.zeros((r1 - r0, w + 2 * pad + 1), np.float32)
+        np.cumsum(padded, axis=1, dtype=np.float32, out=cs[:, 1:])
+        inv_k = np.float32(1.0 / k)
+
+        def part(a: int) -> np.ndarray:    # cs[:, x + pad + a] for x = 0..w (w + 1 columns)
+            return cs[:, pad + a:pad + a + w + 1]
+        mid, ahead, behind = part(0), part(k), part(-k)
+        after = (ahead - mid) * inv_k      # score[x : x+k]
+        before = (mid - behind) * inv_k    # score[x-k : x]
+        # the right edge's inside score[x-k+1 : x+1] is ``before`` one column on, its
+        # outside score[x+1 : x+1+k] ``after`` one column on (the same sums)
+        self._left[r0:r1] = _gated_step(after[:, :w], before[:, :w])
+        self._right[r0:r1] = _gated_step(before[:, 1:], after[:, 1:])
+        self._done[blk] = True
+
+    def rows(self, j: int) -> tuple[np.ndarray, np.ndarray]:
+        """Row ``j``'s left and right responses, ``(W,)`` each."""
+        blk = j // self.BLOCK
+        if not self._done[blk]:
+            self._compute(blk)
+        return self._left[j], self._right[j]
+
+    def maps(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return the whole ``(left_map, right_map)``, each ``(H, W)`` float32."""
+        for blk in np.flatnonzero(~self._done):
+            self._compute(int(blk))
+        return self._left, self._right
 
 
 def _subpixel(resp: np.ndarray, i: int) -> float:
@@ -502,8 +529,7 @@ def track_outlines(score: np.ndarray, near: EdgePlane, config: OutlineConfig | N
 class _TrackStart:
     """What both trackers start from: step responses, integral of the closed score, row 0."""
 
-    left_map: np.ndarray
-    right_map: np.ndarray
+    steps: _StepSums
     cs: np.ndarray
     top: int
     y0: int
@@ -527,12 +553,12 @@ def _track_start(score: np.ndarray, near: EdgePlane, cfg: OutlineConfig) -> _Tra
     start = _start_interval(closed[-1], near, y0)      # closed[-1] is row y0
     if start is None:
         return None
-    left_map, right_map, _ = _step_maps(band, int(cfg.step_px))
+    steps = _StepSums(band, int(cfg.step_px))
     cs = np.zeros((closed.shape[0], w + 1), np.float32)
     np.cumsum(closed, axis=1, dtype=np.float32, out=cs[:, 1:])
-    edges = _start_edges(left_map[-1], right_map[-1], start, near, y0, cfg)
+    edges = _start_edges(*steps.rows(closed.shape[0] - 1), start, near, y0, cfg)
     drift = _start_drift(score, near, y0, edges)
-    return _TrackStart(left_map, right_map, cs, top, y0, edges, drift)
+    return _TrackStart(steps, cs, top, y0, edges, drift)
 
 
 def _track_from(start: _TrackStart | None, near: EdgePlane, mode: str, cfg: OutlineConfig
@@ -542,17 +568,17 @@ def _track_from(start: _TrackStart | None, near: EdgePlane, mode: str, cfg: Outl
         return PathTrack(np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0, bool),
                          'noinit')
     if mode == 'dp':
-        return _track_dp(start.left_map, start.right_map, start.cs, start.top, start.y0,
+        return _track_dp(*start.steps.maps(), start.cs, start.top, start.y0,
                          *start.edges, near, cfg)
-    return _track_steps(start.left_map, start.right_map, start.cs, start.top, start.y0,
-                        start.edges, start.drift, cfg)
+    return _track_steps(start.steps, start.cs, start.top, start.y0, start.edges,
+                        start.drift, cfg)
 
 
-def _track_steps(left_map: np.ndarray, right_map: np.ndarray, cs: np.ndarray, top: int,
-                 y0: int, start: tuple[float, float], drift: tuple[float, float],
+def _track_steps(steps: _StepSums, cs: np.ndarray, top: int, y0: int,
+                 start: tuple[float, float], drift: tuple[float, float],
                  cfg: OutlineConfig) -> PathTrack:
     """Track both edges row by row (module step 2; see :func:`track_outline`)."""
-    w = left_map.shape[1]
+    w = steps.w
     lft, rgt = start
     dl, dr = drift
     rows, ls, rs, held = [], [], [], []
@@ -573,8 +599,9 @@ def _track_steps(left_map: np.ndarray, right_map: np.ndarray, cs: np.ndarray, to
         win_r = min(win * (1 + held_r), max(win, 0.1 * width))
         a_l, b_l = max(math.floor(lp - win_l), 0), min(math.ceil(lp + win_l), w - 1) + 1
         a_r, b_r = max(math.floor(rp - win_r), 0), min(math.ceil(rp + win_r), w - 1) + 1
-        seg_l = left_map[j, a_l:b_l] if b_l > a_l else np.zeros(0, np.float32)
-        seg_r = right_map[j, a_r:b_r] if b_r > a_r else np.zeros(0, np.float32)
+        left_row, right_row = steps.rows(j)
+        seg_l = left_row[a_l:b_l] if b_l > a_l else np.zeros(0, np.float32)
+        seg_r = right_row[a_r:b_r] if b_r > a_r else np.zeros(0, np.float32)
         il = int(seg_l.argmax()) if seg_l.size else -1
         ir = int(seg_r.argmax()) if seg_r.size else -1
         ok_l = il >= 0 and float(seg_l[il]) >= cfg.min_step
