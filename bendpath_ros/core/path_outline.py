@@ -1184,6 +1184,12 @@ def seed_plane(image: np.ndarray, config: OutlineConfig | None = None,
     track starts on the lowest row where both lines lie inside the image.  None
     when fewer than 8 rows give both ends inside the image, the edges do not converge
     upwards or the vanishing point is not above the rows.
+
+    ``exclude`` (H, W) bool, a static region of the stream (a vehicle hood, found by
+    :class:`~bendpath_ros.core.appearance.StaticRegion`): its pixels are never path, the
+    box's rows are 88-98 % of the way down to the visible ground (the first row whose box
+    columns are mostly excluded), and a row whose edge point borders it has no edge there
+    (the hood's outline converges upwards like a path's edges).
     """
     cfg = config or OutlineConfig()
     sd = _seed_distance(image, cfg, exclude)
@@ -1376,24 +1382,25 @@ def seeded_outline(image: np.ndarray, vp2: np.ndarray, config: OutlineConfig | N
     colour that touches the path), :attr:`OutlineConfig.seed_run` tries the gate again
     with each row's edge points at the ends of its run of path pixels through the centre
     column: the component's extremes stay first, as they bridge the holes that joints and
-    shadows leave inside a path.  Off by default: where the seed box lies on a vehicle
-    hood the runs are the hood's rows, and their outlines are tracked only to be dropped
-    (docs/experiments.md, "Seeds for boardless paths, session 13").  The outline is
-    tracked with
+    shadows leave inside a path.  Off by default: on real trail frames the outlines of its
+    seeds are tracked and then almost never kept (docs/experiments.md, "Seeds for
+    boardless paths, session 13").  The outline is tracked with
     :attr:`OutlineConfig.seed_track_mode` and :attr:`OutlineConfig.seed_widen_trim`.
+    ``exclude`` (H, W) bool, a static region of the stream (a vehicle hood): never path,
+    and the seed box is placed on the visible ground above it (:func:`seed_plane`).
     """
     cfg = config or OutlineConfig()
     track_cfg = replace(cfg, track_mode=cfg.seed_track_mode, widen_trim=cfg.seed_widen_trim)
-    d2 = _seed_distance(image, cfg, exclude)        # the same for every gate
-    if d2 is None:
+    sd = _seed_distance(image, cfg, exclude)        # the same for every gate
+    if sd is None:
         return None
     shape = np.shape(image)[:2]
     for gate in (cfg.seed_gate_d2, cfg.seed_retry_tight_d2, cfg.seed_retry_loose_d2):
         if gate <= 0:
             continue
-        seed = _seed_plane_from(d2, shape, cfg, gate)
+        seed = _seed_plane_from(sd, shape, cfg, gate)
         if seed is None and cfg.seed_run:
-            seed = _seed_plane_from(d2, shape, cfg, gate, run=True)
+            seed = _seed_plane_from(sd, shape, cfg, gate, run=True)
         if seed is None:
             continue
         out = outline_slope(image, seed, vp2, track_cfg, slope_config)
