@@ -301,3 +301,66 @@ def test_the_pipeline_file_of_the_perceive_params_is_used(tmp_path, drive, monke
     with pytest.raises(ValueError, match=f"{pipeline}: no such field 'lines.max_segmnts'"):
         process_bag(drive, tmp_path / 'b',
                     ProcessOptions(perceive_overrides={'pipeline_config': str(pipeline)}))
+
+
+def _hooded_looping_bag(path):
+    """Write a 320x240 drive with a static bonnet, a malformed message and a loop.
+
+    Frames 0-10 at 5 Hz, then a message whose data does not fit its size, then frames
+    11-15 stamped from the start again (the header stamps go backwards, the log times
+    on).  The bonnet (an ellipse over the bottom rows, the same pixels in every frame)
+    becomes the session's static region after ``StaticConfig.min_frames`` frames.
+    """
+    from bendpath_ros.bags.make import image_message
+    from bendpath_ros.bags.writer import BagWriter
+    images = [f.image.copy() for f in frames_from_synthetic(16, 320, 240, seed=3)]
+    yy, xx = np.mgrid[0:240, 0:320]
+    bonnet = ((xx - 160) / 192.0) ** 2 + ((yy - 300) / 120.0) ** 2 < 1
+    rng = np.random.default_rng(0)
+    paint = np.clip(np.array([90.0, 95.0, 100.0]) + rng.normal(0, 2, (int(bonnet.sum()), 3)),
+                    0, 255).astype(np.uint8)
+    with BagWriter(path) as writer:
+        log = 0
+        for i, image in enumerate(images):
+            image[bonnet] = paint
+            if i == 11:
+                bad = Image(height=240, width=320, encoding='bgr8', step=960, data=b'\x00' * 7)
+                bad.header.stamp.sec = START // 10**9 + 100
+                writer.write_rclpy('/image', stamp_ns(log, 5.0, START), bad)
+                log += 1
+            header = stamp_ns(i if i < 11 else i - 11, 5.0, START)
+            writer.write_rosbags('/image', stamp_ns(log, 5.0, START),
+                                 image_message(image, header, 'cam', None))
+            log += 1
+    return path
+
+
+def _rows_without_timings(csv_path):
+    keep = ('index', 'stamp_ns', 'slope_rad', 'confidence', 'raw_slope_rad', 'motion',
+            'advised_speed', 'healthy', 'reason', 'focal_px', 'error')
+    return [{k: row[k] for k in keep} for row in csv.DictReader(open(csv_path))]
+
+
+def test_jobs_give_the_same_outputs_in_the_same_order(tmp_path):
+    bag = _hooded_looping_bag(tmp_path / 'in')
+    one = process_bag(bag, tmp_path / 'one', ProcessOptions(jobs=1))
+    two = process_bag(bag, tmp_path / 'two', ProcessOptions(jobs=2))
+    assert (one.frames, one.malformed) == (two.frames, two.malformed) == (16, 1)
+    first, second = read_topics(tmp_path / 'one'), read_topics(tmp_path / 'two')
+    assert canonical(list(first.items())) == canonical(list(second.items()))
+    rows = _rows_without_timings(one.csv)
+    assert rows == _rows_without_timings(two.csv)
+    assert [r['error'] != '' for r in rows] == [False] * 11 + [True] + [False] * 5
+    # the static region reached the pipeline in both: without it the masks differ once
+    # the bonnet has been seen for min_frames frames, and only then
+    off = process_bag(bag, tmp_path / 'off', ProcessOptions(
+        jobs=2, perceive_overrides={'static_region': False}))
+    masks = [canonical(m) for _, _, m in first['/bendpath/mask']]
+    plain = [canonical(m) for _, _, m in read_topics(tmp_path / 'off')['/bendpath/mask']]
+    assert off.frames == 16 and masks[:8] == plain[:8] and masks[8:11] != plain[8:11]
+
+
+def test_jobs_must_be_a_positive_integer():
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match='jobs'):
+            ProcessOptions(jobs=bad)

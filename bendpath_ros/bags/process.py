@@ -26,6 +26,14 @@ result does not depend on the machine's speed: the live ``perceive`` node drops 
 frames when it falls behind, ``bag process`` never does (it is the "every frame"
 reference), so both agree exactly whenever the live node dropped nothing.
 
+With ``jobs`` > 1 (``--jobs``) step 2's pipeline call runs in worker processes
+(:mod:`bendpath_ros.bags._pool`): the main process still decodes the frames, folds each
+into the session's static region before it goes out (that region depends on the images
+only) and folds the results into the session (:meth:`PerceptionSession.finish
+<bendpath_ros.core.session.PerceptionSession.finish>`), the advisor and the output bag in
+bag order, a few frames behind; a stamp going backwards is processed alone, as it resets
+the session.  The outputs are those of ``jobs = 1``.
+
 The advisor runs in advisory mode (a bag has no planner ``cmd_vel`` to filter).  Time is
 the image stamps, as in the live ``advise`` node; its timer ticks only matter after a
 timeout, which cannot happen between frames of a bag processed offline.
@@ -44,6 +52,7 @@ from __future__ import annotations
 import csv
 import math
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -81,6 +90,10 @@ class ProcessOptions:
     perceive_overrides, advise_overrides : dict
         Parameter values applied after the files (``{'method': 'forest'}``;
         ``'pipeline_config'`` names a pipeline file).
+    jobs : int
+        Processes running the pipeline (1: this one).  More give the same outputs (the
+        frames are still folded into the session, the advisor and the output bag in bag
+        order) in less time on a machine with as many cores.
     """
 
     topic: str | None = None
@@ -91,6 +104,11 @@ class ProcessOptions:
     csv_path: Path | None = None
     perceive_overrides: dict = field(default_factory=dict)
     advise_overrides: dict = field(default_factory=dict)
+    jobs: int = 1
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.jobs, int) or isinstance(self.jobs, bool) or self.jobs < 1:
+            raise ValueError(f'jobs={self.jobs!r} is not a positive integer')
 
 
 @dataclass(frozen=True)
@@ -334,6 +352,25 @@ def _fmt(value) -> str:
     return str(value)
 
 
+@dataclass
+class _Frame:
+    """A frame between its preparation and its finish (:func:`process_bag`).
+
+    ``image`` None: a malformed message (only its CSV row).  ``job``: the pipeline result
+    ``(SceneUnderstanding, ms)``, or the pool's pending result of it.
+    """
+
+    row: dict
+    log_time_ns: int = 0
+    header: object = None
+    image: object = None
+    stamp: float = 0.0
+    config: object = None
+    t0: float = 0.0
+    job: object = None
+    static_ms: float = 0.0
+
+
 def process_bag(bag_path: str | Path, out: str | Path,
                 options: ProcessOptions | None = None) -> ProcessSummary:
     """Process every image of ``bag_path``; write the output bag ``out`` and the CSV.
@@ -350,6 +387,7 @@ def process_bag(bag_path: str | Path, out: str | Path,
     """
     from rclpy.serialization import deserialize_message
 
+    from bendpath_ros.bags._pool import start_pool, understand_frame
     from bendpath_ros.core.session import PerceptionSession
     from bendpath_ros.messages.camera_info import focal_source, with_focal
     from bendpath_ros.messages.image_codec import (
@@ -384,6 +422,36 @@ def process_bag(bag_path: str | Path, out: str | Path,
     writer = BagWriter(out, storage='mcap', overwrite=options.overwrite)
     csv_path = Path(options.csv_path) if options.csv_path else out / 'frames.csv'
     failure: BagCorruptError | None = None
+    pool = start_pool(options.jobs) if options.jobs > 1 else None
+    pending: deque[_Frame] = deque()
+    last_stamp: float | None = None
+
+    def finish(frame: _Frame) -> None:
+        """Fold one frame's result into the session, the advisor and the outputs."""
+        nonlocal frames
+        if frame.image is None:                         # malformed: its row only
+            table.row(frame.row, None)
+            return
+        scene, ms = frame.job.get() if pool is not None else frame.job
+        session.pipeline_config = frame.config
+        result = session.finish(frame.stamp, scene, frame.static_ms + ms)
+        advice = advisor.observe(frame.stamp, result.slope_rad, result.confidence)
+        outputs = build_outputs(result, frame.header, output_config, frame.image)
+        outputs.update(advice_messages(advice, frame.header, advise['node']))
+        for topic, out_msg in outputs.items():
+            writer.write_rclpy('/' + topic.lstrip('/'), frame.log_time_ns, out_msg)
+        frames += 1
+        frame.row.update(slope_rad=result.slope_rad, confidence=result.confidence,
+                         raw_slope_rad=result.scene.slope_rad, motion=advice.motion,
+                         advised_speed=advice.speed, healthy=advice.healthy,
+                         reason=advice.reason, processing_ms=result.processing_ms,
+                         total_ms=(time.perf_counter() - frame.t0) * 1e3)
+        table.row(frame.row, dict(result.scene.timings_ms))
+
+    def drain(keep: int = 0) -> None:
+        while len(pending) > keep:
+            finish(pending.popleft())
+
     with writer:
         table = _Csv(csv_path)
         try:
@@ -402,32 +470,43 @@ def process_bag(bag_path: str | Path, out: str | Path,
                 except (ImageDecodeError, ValueError, TypeError) as err:
                     malformed += 1
                     row['error'] = f'malformed image skipped: {err}'
-                    table.row(row, None)
+                    pending.append(_Frame(row))
+                    drain(2 * options.jobs if pool is not None else 0)
                     continue
                 stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                if not math.isfinite(stamp):
+                    raise ValueError(f'stamp must be finite, got {stamp}')
                 while next_info < len(infos) and infos[next_info][0] <= message.log_time_ns:
                     intrinsics = infos[next_info][1]
                     next_info += 1
                 source, focal = focal_source(configs['pipeline'], intrinsics, image.shape[1])
-                session.pipeline_config = with_focal(configs['pipeline'], focal) \
+                config = with_focal(configs['pipeline'], focal) \
                     if source == 'camera_info' else configs['pipeline']
                 row['focal_px'] = focal
-                result = session.process(image, stamp)
-                advice = advisor.observe(stamp, result.slope_rad, result.confidence)
-                outputs = build_outputs(result, msg.header, output_config, image)
-                outputs.update(advice_messages(advice, msg.header, advise['node']))
-                for topic, out_msg in outputs.items():
-                    writer.write_rclpy('/' + topic.lstrip('/'), message.log_time_ns, out_msg)
-                frames += 1
-                row.update(slope_rad=result.slope_rad, confidence=result.confidence,
-                           raw_slope_rad=result.scene.slope_rad, motion=advice.motion,
-                           advised_speed=advice.speed, healthy=advice.healthy,
-                           reason=advice.reason, processing_ms=result.processing_ms,
-                           total_ms=(time.perf_counter() - t0) * 1e3)
-                table.row(row, dict(result.scene.timings_ms))
+                # A stamp going backwards (a bag that loops) resets the session when the
+                # frame is finished, its static region with it: every frame before it is
+                # finished first, and it is finished before the next one is prepared.
+                backwards = last_stamp is not None and stamp < last_stamp
+                last_stamp = stamp
+                if backwards:
+                    drain()
+                t_static = time.perf_counter()
+                exclude = session.static_mask(image, stamp)
+                static_ms = (time.perf_counter() - t_static) * 1e3
+                job_args = (image, session.config.method, config, exclude)
+                job = (pool.apply_async(understand_frame, job_args) if pool is not None
+                       else understand_frame(*job_args))
+                pending.append(_Frame(row, message.log_time_ns, msg.header, image, stamp,
+                                      config, t0, job, static_ms))
+                drain(0 if pool is None or backwards else 2 * options.jobs)
+            drain()
         except BagCorruptError as err:
             failure = err
+            drain()                                     # every frame before the damage
         finally:
+            if pool is not None:
+                pool.terminate()
+                pool.join()
             table.close()
     wall = time.perf_counter() - start
     if failure is not None:

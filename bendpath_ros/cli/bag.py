@@ -92,6 +92,9 @@ def register(subparsers, name: str, summary: str) -> None:
     process.add_argument('--no-overlay', action='store_true',
                          help='do not write bendpath/overlay')
     process.add_argument('--force', action='store_true', help='replace an existing OUT')
+    process.add_argument('--jobs', type=_positive_int, default=1, metavar='N',
+                         help='processes running the pipeline (default 1); the outputs are '
+                         'the same, in bag order, faster on a machine with N cores')
     process.set_defaults(func=_run_process)
 
 
@@ -200,6 +203,13 @@ def _run_play(args) -> int:
         rclpy.try_shutdown()
 
 
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'{text} is not a positive integer')
+    return value
+
+
 def _run_process(args) -> int:
     """Run perception and the advisor over a bag offline (no DDS, deterministic).
 
@@ -212,7 +222,7 @@ def _run_process(args) -> int:
     options = ProcessOptions(topic=args.topic, perceive_params=args.perceive_params,
                              advise_params=args.advise_params,
                              overlay=not args.no_overlay, overwrite=args.force,
-                             csv_path=args.csv, perceive_overrides=(
+                             csv_path=args.csv, jobs=args.jobs, perceive_overrides=(
                                  {} if args.pipeline_config is None
                                  else {'pipeline_config': args.pipeline_config}))
     with warnings.catch_warnings(record=True) as caught:

@@ -210,7 +210,22 @@ class PerceptionSession:
         kwargs = {} if exclude is None else {'exclude': exclude}
         scene = self._understand(image, method=self.config.method,
                                  config=self.pipeline_config, **kwargs)
-        processing_ms = (time.perf_counter() - start) * 1e3
+        return self.finish(stamp, scene, (time.perf_counter() - start) * 1e3)
+
+    def finish(self, stamp: float, scene: SceneUnderstanding,
+               processing_ms: float = 0.0) -> FrameResult:
+        """Fold a frame's pipeline result into the temporal state; return its FrameResult.
+
+        The part of :meth:`process` after the pipeline call (mask smoothing, slope
+        smoothing, hold, persistence), for a caller that ran the pipeline itself, as
+        ``bendpath bag process --jobs`` does in worker processes: :meth:`static_mask` of
+        the frame first, in stream order, then ``understand(image, method=config.method,
+        config=pipeline_config, exclude=...)`` anywhere, then this, again in stream
+        order.  The same frames give the same results as :meth:`process` as long as no
+        stamp goes backwards between a frame's :meth:`static_mask` and its
+        :meth:`finish` (a backwards stamp resets the whole state here, the static
+        region with it).
+        """
         if self.config.mask_smoothing_tau > 0:
             scene = replace(scene, mask=self.smooth_mask(stamp, scene.mask, scene.confidence))
         slope, confidence = self.update(stamp, scene.slope_rad, scene.slope_confidence)
