@@ -29,6 +29,8 @@
     min_evidence: 0.3
     # at most one warning per this many seconds per kind, s [0.0, 3600.0]
     warn_throttle: 5.0
+    # processes running the pipeline; 1 = the node's own thread, more process that many frames at once on as many cores (read-only) [1, 64]
+    workers: 1
     # pipeline method: 'bending', 'forest' or 'auto'
     method: 'auto'
     # time constant of the slope moving average, s (0 = no smoothing) [0.0, 10.0]

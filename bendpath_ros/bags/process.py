@@ -27,7 +27,7 @@ frames when it falls behind, ``bag process`` never does (it is the "every frame"
 reference), so both agree exactly whenever the live node dropped nothing.
 
 With ``jobs`` > 1 (``--jobs``) step 2's pipeline call runs in worker processes
-(:mod:`bendpath_ros.bags._pool`): the main process still decodes the frames, folds each
+(:mod:`bendpath_ros.workers`): the main process still decodes the frames, folds each
 into the session's static region before it goes out (that region depends on the images
 only) and folds the results into the session (:meth:`PerceptionSession.finish
 <bendpath_ros.core.session.PerceptionSession.finish>`), the advisor and the output bag in
@@ -387,7 +387,6 @@ def process_bag(bag_path: str | Path, out: str | Path,
     """
     from rclpy.serialization import deserialize_message
 
-    from bendpath_ros.bags._pool import start_pool, understand_frame
     from bendpath_ros.core.session import PerceptionSession
     from bendpath_ros.messages.camera_info import focal_source, with_focal
     from bendpath_ros.messages.image_codec import (
@@ -397,6 +396,7 @@ def process_bag(bag_path: str | Path, out: str | Path,
     )
     from bendpath_ros.nodes.outputs import build_outputs
     from bendpath_ros.replay.player import message_class
+    from bendpath_ros.workers import start_pool, understand_frame
 
     options = options or ProcessOptions()
     bag = ImageBag(bag_path, options.topic)

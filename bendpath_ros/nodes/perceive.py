@@ -26,6 +26,16 @@ frame that is replaced before the worker took it is dropped and counted, so when
 pipeline is slower than the camera the node skips frames instead of building a queue and
 lagging behind.  The subscription's own history depth is ``qos_depth`` (1 by default).
 
+Worker processes (``workers`` > 1): the worker thread still takes the newest frame from
+the mailbox, decodes it and folds it into the session's static region, then hands the
+pipeline call to one of ``workers`` processes (:mod:`bendpath_ros.workers`) as soon as one
+is free, so up to ``workers`` frames are in the pipeline at once; a collector thread takes
+their results in the order they were handed out, folds them into the session
+(:meth:`~bendpath_ros.core.session.PerceptionSession.finish`) and publishes them.  The
+outputs of each frame are what one process would give for the same frames; the node then
+keeps up with a camera up to ``workers`` times faster (the latency of a frame stays what
+the pipeline takes).
+
 A message that cannot be decoded is skipped with a rate-limited warning and counted; an
 exception from the pipeline is logged and counted too: the node never dies from a
 message.
@@ -34,9 +44,11 @@ message.
 from __future__ import annotations
 
 import math
+import multiprocessing
 import sys
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -71,6 +83,7 @@ from bendpath_ros.nodes.outputs import (
 from bendpath_ros.nodes.parameters import ParameterBinding, StartupParameterError
 from bendpath_ros.nodes.pipeline_file import PipelineFileError, load_pipeline_config
 from bendpath_ros.nodes.runtime import endpoints, run_node
+from bendpath_ros.workers import start_pool, understand_frame
 
 
 @dataclass(frozen=True)
@@ -107,6 +120,10 @@ class PerceiveConfig:
     warn_throttle: float = field(default=5.0, metadata={
         'description': 'at most one warning per this many seconds per kind, s',
         'range': (0.0, 3600.0)})
+    workers: int = field(default=1, metadata={
+        'description': "processes running the pipeline; 1 = the node's own thread, more "
+                       'process that many frames at once on as many cores (read-only)',
+        'range': (1, 64)})
 
     def __post_init__(self) -> None:
         if self.qos_reliability not in ('best_effort', 'reliable'):
@@ -118,7 +135,7 @@ class PerceiveConfig:
 
 
 READ_ONLY = ('qos_reliability', 'qos_depth', 'subscribe_image', 'subscribe_compressed',
-             'use_camera_info')
+             'use_camera_info', 'workers')
 
 
 def parameter_groups() -> dict:
@@ -153,6 +170,20 @@ class _Stats:
         # gaps of the publication sequence number: exact with one publisher per topic.
         self.unseen = 0
         self.last_seq: dict[str, int] = {}
+
+
+@dataclass
+class _Job:
+    """A frame whose pipeline call runs in a worker process (``workers`` > 1)."""
+
+    result: object          # the pool's AsyncResult of (SceneUnderstanding, ms)
+    header: object
+    image: object
+    stamp: float
+    start: float            # perf_counter when the worker thread took the message
+    static_ms: float
+    source: str
+    focal: float
 
 
 class PerceiveNode(Node):
@@ -202,6 +233,15 @@ class PerceiveNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._diag_timer = self.create_timer(cfg['node'].diagnostics_period, self._diagnose)
         self._running = True
+        self._pool = None
+        self._in_flight: deque[_Job] = deque()   # handed to the pool, in that order
+        self._session_lock = threading.Lock()     # worker thread vs. collector thread
+        self._collector = None
+        if cfg['node'].workers > 1:
+            self._pool = start_pool(cfg['node'].workers)
+            self._collector = threading.Thread(target=self._collect, name='perceive-collector',
+                                               daemon=True)
+            self._collector.start()
         self._worker = threading.Thread(target=self._work, name='perceive-worker',
                                         daemon=True)
         self._worker.start()
@@ -209,7 +249,8 @@ class PerceiveNode(Node):
         self.get_logger().info(
             f'ready: {endpoints(self)}; method {cfg["session"].method}; input QoS '
             f'{node.qos_reliability}, depth {node.qos_depth}'
-            + ('' if node.use_camera_info else '; camera_info not used'))
+            + ('' if node.use_camera_info else '; camera_info not used')
+            + (f'; {node.workers} worker processes' if node.workers > 1 else ''))
 
     # -- parameters -------------------------------------------------------------------
     def _on_params(self, changed: dict) -> None:
@@ -263,14 +304,19 @@ class PerceiveNode(Node):
     def _work(self) -> None:
         while True:
             with self._lock:
-                while self._pending is None and self._running:
+                while self._running and (self._pending is None or (
+                        self._pool is not None and len(self._in_flight)
+                        >= self._params.configs['node'].workers)):
                     self._lock.wait(0.5)
                 if not self._running:
                     return
                 kind, msg = self._pending
                 self._pending = None
             try:
-                self._process(kind, msg)
+                if self._pool is not None:
+                    self._submit(kind, msg)
+                else:
+                    self._process(kind, msg)
             except Exception as exc:  # noqa: BLE001 - the node must survive any frame
                 if not self._running:
                     return
@@ -283,33 +329,111 @@ class PerceiveNode(Node):
     def _throttle(self) -> float:
         return float(self._params.configs['node'].warn_throttle)
 
-    def _process(self, kind: str, msg) -> None:
-        cfg = self._params.configs
-        start = time.perf_counter()
+    def _decode(self, kind: str, msg):
+        """Return the message's BGR image, or None (counted and warned) if malformed."""
+        max_pixels = self._params.configs['node'].max_pixels
         try:
             if kind == 'raw':
-                image = image_msg_to_bgr(msg, cfg['node'].max_pixels)
-            else:
-                image = decode_compressed(msg, cfg['node'].max_pixels)
+                return image_msg_to_bgr(msg, max_pixels)
+            return decode_compressed(msg, max_pixels)
         except ImageDecodeError as exc:
             with self._lock:
                 self.stats.malformed += 1
                 self.stats.last_problem = f'malformed {kind} image: {exc}'
             self.get_logger().warning(f'malformed {kind} image skipped: {exc}',
                                       throttle_duration_sec=self._throttle())
-            return
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            return None
+
+    def _take_updates(self) -> None:
+        """Apply the parameter changes made since the last frame (worker thread)."""
         with self._lock:
             update, self._session_update = self._session_update, {}
         self._pipeline = update.get('pipeline', self._pipeline)
         if 'session' in update:
             self._session.config = update['session']
+
+    def _process(self, kind: str, msg) -> None:
+        start = time.perf_counter()
+        image = self._decode(kind, msg)
+        if image is None:
+            return
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self._take_updates()
         source, focal = self._apply_intrinsics(image.shape[1])
         result = self._session.process(image, stamp)
+        self._publish(result, msg.header, image, start, source, focal)
+
+    def _submit(self, kind: str, msg) -> None:
+        """Decode a frame, fold it into the static region, hand its pipeline call out."""
+        start = time.perf_counter()
+        image = self._decode(kind, msg)
+        if image is None:
+            return
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        with self._session_lock:
+            self._take_updates()
+            source, focal = self._apply_intrinsics(image.shape[1])
+            t_static = time.perf_counter()
+            exclude = self._session.static_mask(image, stamp)
+            static_ms = (time.perf_counter() - t_static) * 1e3
+            args = (image, self._session.config.method, self._session.pipeline_config,
+                    exclude)
+        job = _Job(self._pool.apply_async(understand_frame, args), msg.header, image, stamp,
+                   start, static_ms, source, focal)
+        with self._lock:
+            self._in_flight.append(job)
+            self._lock.notify_all()
+
+    def _collect(self) -> None:
+        """Publish the pool's results in the order the frames were handed out."""
+        while True:
+            with self._lock:
+                while self._running and not self._in_flight:
+                    self._lock.wait(0.5)
+                if not self._running:
+                    return
+                job = self._in_flight[0]
+            try:
+                scene, ms = job.result.get(timeout=0.5)
+            except multiprocessing.TimeoutError:
+                continue
+            except Exception as exc:  # noqa: BLE001 - the node must survive any frame
+                self._drop_head()
+                if not self._running:
+                    return
+                with self._lock:
+                    self.stats.errors += 1
+                    self.stats.last_problem = f'pipeline error: {exc!r}'
+                self.get_logger().error(f'frame skipped, pipeline error: {exc!r}',
+                                        throttle_duration_sec=self._throttle())
+                continue
+            try:
+                with self._session_lock:
+                    result = self._session.finish(job.stamp, scene, job.static_ms + ms)
+                self._publish(result, job.header, job.image, job.start, job.source, job.focal)
+            except Exception as exc:  # noqa: BLE001
+                with self._lock:
+                    self.stats.errors += 1
+                    self.stats.last_problem = f'output error: {exc!r}'
+                self.get_logger().error(f'frame skipped, output error: {exc!r}',
+                                        throttle_duration_sec=self._throttle())
+            finally:
+                self._drop_head()
+
+    def _drop_head(self) -> None:
+        with self._lock:
+            if self._in_flight:
+                self._in_flight.popleft()
+            self._lock.notify_all()
+
+    def _publish(self, result, header, image, start: float, source: str, focal: float
+                 ) -> None:
+        """Build and publish one frame's outputs; count it."""
+        cfg = self._params.configs
         # The overlay costs most of the message building: draw it only for a subscriber
         # (what image_transport does); the other outputs are always published.
         wanted = self._pubs[TOPIC_OVERLAY].get_subscription_count() > 0
-        outputs = build_outputs(result, msg.header, cfg['output'], image if wanted else None)
+        outputs = build_outputs(result, header, cfg['output'], image if wanted else None)
         frame_ms = (time.perf_counter() - start) * 1e3
         # Counted before its outputs go out: a /diagnostics status that arrives after a
         # frame's outputs always includes that frame (the diagnostics timer runs on another
@@ -399,6 +523,11 @@ class PerceiveNode(Node):
             self._lock.notify_all()
         if self._worker.is_alive():
             self._worker.join(timeout=5.0)
+        if self._collector is not None and self._collector.is_alive():
+            self._collector.join(timeout=5.0)
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
         super().destroy_node()
 
 
