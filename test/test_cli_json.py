@@ -71,3 +71,32 @@ def test_segment_json_carries_every_cue_verdict_and_the_slope_confidence():
     assert entry['confidence'] == r.slope_confidence and 0.5 <= entry['confidence'] <= 1.0
     assert all(v['kind'] in ('slope', 'crest', 'level', 'none')
                for v in entry['verdicts'].values())
+
+
+def _without_timings(entry: dict) -> dict:
+    return {k: v for k, v in entry.items() if k != 'timings_ms'}
+
+
+def test_segment_jobs_give_the_same_outputs_and_report_a_bad_input(tmp_path, capsys):
+    from bendpath_ros.core.synthetic import SceneSpec, generate_sequence
+    names = []
+    for k, scene in enumerate(generate_sequence(5, seed=2, base=SceneSpec(
+            width=320, height=240, seed=2))):
+        cv2.imwrite(str(tmp_path / f'f{k}.png'), scene.image)
+        names.append(f'f{k}')
+    (tmp_path / 'broken.png').write_bytes(b'not an image')
+    inputs = [str(tmp_path / f'{n}.png') for n in names[:2]] + [str(tmp_path / 'broken.png')] \
+        + [str(tmp_path / f'{n}.png') for n in names[2:]]
+    outs = {}
+    for jobs in (1, 2):
+        out, js = tmp_path / f'out{jobs}', tmp_path / f'seg{jobs}.json'
+        assert main(['segment', *inputs, '--out', str(out), '--json', str(js),
+                     '--jobs', str(jobs)]) == 1          # the broken file
+        assert 'broken.png' in capsys.readouterr().err
+        outs[jobs] = (json.loads(js.read_text()),
+                      {n: cv2.imread(str(out / f'{n}.png'), cv2.IMREAD_UNCHANGED) for n in names})
+    (json1, masks1), (json2, masks2) = outs[1], outs[2]
+    assert list(json1) == list(json2) == names              # input order, broken left out
+    assert {n: _without_timings(e) for n, e in json1.items()} == \
+        {n: _without_timings(e) for n, e in json2.items()}
+    assert all(np.array_equal(masks1[n], masks2[n]) for n in names)

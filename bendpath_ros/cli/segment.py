@@ -42,9 +42,19 @@ def register(subparsers, name: str = 'segment', summary: str = '') -> None:
     p.add_argument('--overlay', action='store_true',
                    help='also write <stem>_overlay.png and <stem>_3d.png')
     p.add_argument('--json', metavar='FILE', help='write slopes, motions and surfaces')
+    p.add_argument('--jobs', type=_positive_int, default=1, metavar='N',
+                   help='processes running the pipeline (default 1); the same outputs, '
+                   'faster on a machine with N cores')
     add_pipeline_config_argument(p)
     _intrinsics.add_arguments(p)
     p.set_defaults(func=run)
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'{text} is not a positive integer')
+    return value
 
 
 def add_pipeline_config_argument(p: argparse.ArgumentParser) -> None:
@@ -107,11 +117,55 @@ def result_json(r) -> dict:
             'timings_ms': {k: round(float(v), 3) for k, v in r.timings_ms.items()}}
 
 
+def _understood(args, paths):
+    """Yield ``(path, image, focal, result or ValueError)`` per input, in input order.
+
+    With ``--jobs`` N the pipeline calls run in N worker processes
+    (:mod:`bendpath_ros.workers`), at most 2 N images ahead of the one being written.
+    """
+    from collections import deque
+
+    from bendpath_ros.messages.camera_info import with_focal
+    from bendpath_ros.workers import start_pool, understand_frame
+
+    pool = start_pool(args.jobs) if args.jobs > 1 else None
+    pending: deque = deque()
+
+    def done(item):
+        path, img, focal, job = item
+        if pool is not None and not isinstance(job, ValueError):
+            try:
+                job = job.get()[0]
+            except ValueError as exc:
+                job = exc
+        return path, img, focal, job
+
+    try:
+        for path in paths:
+            try:
+                img = read_image(path)
+                focal = _intrinsics.focal_for(args, img.shape[1])
+                config = args.pipeline_config if focal is None \
+                    else with_focal(args.pipeline_config, focal)
+                job_args = (img, args.method, config, None)
+                job = (pool.apply_async(understand_frame, job_args) if pool is not None
+                       else understand_frame(*job_args)[0])
+            except ValueError as exc:
+                img, focal, job = None, None, exc
+            pending.append((path, img, focal, job))
+            while len(pending) > (2 * args.jobs if pool is not None else 0):
+                yield done(pending.popleft())
+        while pending:
+            yield done(pending.popleft())
+    finally:
+        if pool is not None:
+            pool.terminate()
+            pool.join()
+
+
 def run(args) -> int:
     """Run ``bendpath segment``; return 0 when every input was processed."""
-    from bendpath_ros.core.pipeline import understand
     from bendpath_ros.core.render import overlay, reconstruction_view
-    from bendpath_ros.messages.camera_info import with_focal
 
     out = Path(args.out)
     try:
@@ -125,16 +179,11 @@ def run(args) -> int:
     if not paths:
         print('bendpath segment: no input images', file=sys.stderr)
         return 1
-    for path, name in zip(paths, output_names(paths), strict=True):
-        try:
-            img = read_image(path)
-            focal = _intrinsics.focal_for(args, img.shape[1])
-            config = args.pipeline_config if focal is None \
-                else with_focal(args.pipeline_config, focal)
-            r = understand(img, method=args.method, config=config)
-        except ValueError as exc:
-            print(f'bendpath segment: {path}: {exc}' if str(path) not in str(exc)
-                  else f'bendpath segment: {exc}', file=sys.stderr)
+    for (path, img, focal, r), name in zip(_understood(args, paths), output_names(paths),
+                                           strict=True):
+        if isinstance(r, ValueError):
+            print(f'bendpath segment: {path}: {r}' if str(path) not in str(r)
+                  else f'bendpath segment: {r}', file=sys.stderr)
             status = 1
             continue
         if name in result:
