@@ -320,11 +320,15 @@ class PerceiveNode(Node):
             except Exception as exc:  # noqa: BLE001 - the node must survive any frame
                 if not self._running:
                     return
-                with self._lock:
-                    self.stats.errors += 1
-                    self.stats.last_problem = f'pipeline error: {exc!r}'
-                self.get_logger().error(f'frame skipped, pipeline error: {exc!r}',
-                                        throttle_duration_sec=self._throttle())
+                self._count_failure('pipeline', exc)
+
+    def _count_failure(self, stage: str, exc: Exception) -> None:
+        """Count a frame lost to an exception and log it (rate-limited)."""
+        with self._lock:
+            self.stats.errors += 1
+            self.stats.last_problem = f'{stage} error: {exc!r}'
+        self.get_logger().error(f'frame skipped, {stage} error: {exc!r}',
+                                throttle_duration_sec=self._throttle())
 
     def _throttle(self) -> float:
         return float(self._params.configs['node'].warn_throttle)
@@ -352,27 +356,35 @@ class PerceiveNode(Node):
         if 'session' in update:
             self._session.config = update['session']
 
-    def _process(self, kind: str, msg) -> None:
-        start = time.perf_counter()
+    def _prepare(self, kind: str, msg):
+        """Return ``(image, stamp, source, focal)`` of a message (None: malformed).
+
+        Also applies the parameter changes and the intrinsics for the frame.
+        """
         image = self._decode(kind, msg)
         if image is None:
-            return
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            return None
         self._take_updates()
         source, focal = self._apply_intrinsics(image.shape[1])
+        return image, msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9, source, focal
+
+    def _process(self, kind: str, msg) -> None:
+        start = time.perf_counter()
+        frame = self._prepare(kind, msg)
+        if frame is None:
+            return
+        image, stamp, source, focal = frame
         result = self._session.process(image, stamp)
         self._publish(result, msg.header, image, start, source, focal)
 
     def _submit(self, kind: str, msg) -> None:
         """Decode a frame, fold it into the static region, hand its pipeline call out."""
         start = time.perf_counter()
-        image = self._decode(kind, msg)
-        if image is None:
-            return
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         with self._session_lock:
-            self._take_updates()
-            source, focal = self._apply_intrinsics(image.shape[1])
+            frame = self._prepare(kind, msg)
+            if frame is None:
+                return
+            image, stamp, source, focal = frame
             t_static = time.perf_counter()
             exclude = self._session.static_mask(image, stamp)
             static_ms = (time.perf_counter() - t_static) * 1e3
@@ -401,22 +413,14 @@ class PerceiveNode(Node):
                 self._drop_head()
                 if not self._running:
                     return
-                with self._lock:
-                    self.stats.errors += 1
-                    self.stats.last_problem = f'pipeline error: {exc!r}'
-                self.get_logger().error(f'frame skipped, pipeline error: {exc!r}',
-                                        throttle_duration_sec=self._throttle())
+                self._count_failure('pipeline', exc)
                 continue
             try:
                 with self._session_lock:
                     result = self._session.finish(job.stamp, scene, job.static_ms + ms)
                 self._publish(result, job.header, job.image, job.start, job.source, job.focal)
             except Exception as exc:  # noqa: BLE001
-                with self._lock:
-                    self.stats.errors += 1
-                    self.stats.last_problem = f'output error: {exc!r}'
-                self.get_logger().error(f'frame skipped, output error: {exc!r}',
-                                        throttle_duration_sec=self._throttle())
+                self._count_failure('output', exc)
             finally:
                 self._drop_head()
 
