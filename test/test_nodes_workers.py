@@ -3,10 +3,15 @@
 Known answer: frames sent one at a time give, frame for frame, the slope messages of one
 :class:`PerceptionSession` run on the same frames and stamps in this process; frames sent
 in a burst come out in stamp order, each counted once (processed, dropped as stale or
-malformed); a malformed message is skipped; SIGINT stops the node and its workers.
+malformed); a malformed message is skipped; SIGINT stops the node and its workers; a
+worker killed is replaced.
 """
 
 from __future__ import annotations
+
+import os
+import signal
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -130,3 +135,46 @@ def test_a_burst_comes_out_in_stamp_order_each_frame_counted_once(rig, frames):
 def test_sigint_stops_the_node_and_its_workers(rig):
     node, *_ = rig
     assert node.interrupt() == 0
+
+
+def test_a_worker_killed_is_replaced_and_the_node_goes_on(tmp_path, frames):
+    """A worker killed (as the out-of-memory killer would) costs the frames it held.
+
+    The node logs it, starts new workers and answers the next frames.
+    """
+    env = ros_env(tmp_path, DOMAIN + 1)
+    node = NodeProcess('perceive', ['-r', '__node:=perceive_kill', '-p', 'workers:=2',
+                                    '-p', 'qos_reliability:=reliable'], env,
+                       tmp_path / 'node.log')
+    probe = Probe(DOMAIN + 1)
+    try:
+        pub = probe.node.create_publisher(Image, 'image', QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        slopes = collect(probe, Vector3Stamped, 'bendpath/slope')
+        probe.spin_until(lambda: pub.get_subscription_count() >= 1, 60, 'match', node)
+
+        def answered(k):
+            msg = image_msg(frames[k], 200 + k)
+            pub.publish(msg)
+            probe.spin_until(lambda: any(stamp(m) == stamp(msg) for m in slopes), 60,
+                             f'the slope of frame {k}', node)
+        answered(0)
+        children = [int(p) for task in Path(f'/proc/{node.proc.pid}/task').iterdir()
+                    for p in (task / 'children').read_text().split()]
+        workers = [p for p in children
+                   if b'spawn_main' in Path(f'/proc/{p}/cmdline').read_bytes()]
+        assert len(workers) == 2
+        os.kill(workers[0], signal.SIGKILL)
+        # the next frames go through new workers (the first may be lost with the old ones)
+        for k in (1, 2):
+            try:
+                answered(k)
+            except AssertionError:
+                if k == 2:
+                    raise
+        assert node.alive()
+        assert 'worker process died' in node.output()
+        assert node.interrupt() == 0
+    finally:
+        probe.close()
+        node.close()

@@ -384,6 +384,8 @@ def process_bag(bag_path: str | Path, out: str | Path,
         (the bag is closed properly and readable), then the error is re-raised.
     ValueError
         Invalid parameters.
+    BrokenProcessPool
+        A worker process (``jobs`` > 1) died; the outputs hold the frames before it.
     """
     from rclpy.serialization import deserialize_message
 
@@ -396,7 +398,7 @@ def process_bag(bag_path: str | Path, out: str | Path,
     )
     from bendpath_ros.nodes.outputs import build_outputs
     from bendpath_ros.replay.player import message_class
-    from bendpath_ros.workers import start_pool, understand_frame
+    from bendpath_ros.workers import FramePool, understand_frame
 
     options = options or ProcessOptions()
     bag = ImageBag(bag_path, options.topic)
@@ -422,7 +424,7 @@ def process_bag(bag_path: str | Path, out: str | Path,
     writer = BagWriter(out, storage='mcap', overwrite=options.overwrite)
     csv_path = Path(options.csv_path) if options.csv_path else out / 'frames.csv'
     failure: BagCorruptError | None = None
-    pool = start_pool(options.jobs) if options.jobs > 1 else None
+    pool = FramePool(options.jobs) if options.jobs > 1 else None
     pending: deque[_Frame] = deque()
     last_stamp: float | None = None
 
@@ -432,7 +434,7 @@ def process_bag(bag_path: str | Path, out: str | Path,
         if frame.image is None:                         # malformed: its row only
             table.row(frame.row, None)
             return
-        scene, ms = frame.job.get() if pool is not None else frame.job
+        scene, ms = frame.job.result() if pool is not None else frame.job
         session.pipeline_config = frame.config
         result = session.finish(frame.stamp, scene, frame.static_ms + ms)
         advice = advisor.observe(frame.stamp, result.slope_rad, result.confidence)
@@ -494,7 +496,7 @@ def process_bag(bag_path: str | Path, out: str | Path,
                 exclude = session.static_mask(image, stamp)
                 static_ms = (time.perf_counter() - t_static) * 1e3
                 job_args = (image, session.config.method, config, exclude)
-                job = (pool.apply_async(understand_frame, job_args) if pool is not None
+                job = (pool.submit(*job_args) if pool is not None
                        else understand_frame(*job_args))
                 pending.append(_Frame(row, message.log_time_ns, msg.header, image, stamp,
                                       config, t0, job, static_ms))
@@ -505,8 +507,7 @@ def process_bag(bag_path: str | Path, out: str | Path,
             drain()                                     # every frame before the damage
         finally:
             if pool is not None:
-                pool.terminate()
-                pool.join()
+                pool.close()
             table.close()
     wall = time.perf_counter() - start
     if failure is not None:

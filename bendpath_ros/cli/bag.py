@@ -219,6 +219,7 @@ def _run_process(args) -> int:
     """
     from bendpath_ros.bags.process import ProcessOptions, process_bag
     from bendpath_ros.bags.reader import BagCorruptError, BagError
+    from bendpath_ros.workers import BrokenProcessPool
     options = ProcessOptions(topic=args.topic, perceive_params=args.perceive_params,
                              advise_params=args.advise_params,
                              overlay=not args.no_overlay, overwrite=args.force,
@@ -234,6 +235,9 @@ def _run_process(args) -> int:
             return _error(str(err))
         except (BagError, ValueError) as err:
             return _error(str(err))
+        except BrokenProcessPool as err:
+            return _error(f'a worker process died ({err}); {args.out} holds the frames '
+                          'before it')
         finally:
             for w in caught:      # e.g. a params-file name the node does not have
                 print(f'bendpath bag: warning: {w.message}', file=sys.stderr)

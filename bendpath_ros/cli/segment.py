@@ -126,16 +126,16 @@ def _understood(args, paths):
     from collections import deque
 
     from bendpath_ros.messages.camera_info import with_focal
-    from bendpath_ros.workers import start_pool, understand_frame
+    from bendpath_ros.workers import FramePool, understand_frame
 
-    pool = start_pool(args.jobs) if args.jobs > 1 else None
+    pool = FramePool(args.jobs) if args.jobs > 1 else None
     pending: deque = deque()
 
     def done(item):
         path, img, focal, job = item
         if pool is not None and not isinstance(job, ValueError):
             try:
-                job = job.get()[0]
+                job = job.result()[0]
             except ValueError as exc:
                 job = exc
         return path, img, focal, job
@@ -148,7 +148,7 @@ def _understood(args, paths):
                 config = args.pipeline_config if focal is None \
                     else with_focal(args.pipeline_config, focal)
                 job_args = (img, args.method, config, None)
-                job = (pool.apply_async(understand_frame, job_args) if pool is not None
+                job = (pool.submit(*job_args) if pool is not None
                        else understand_frame(*job_args)[0])
             except ValueError as exc:
                 img, focal, job = None, None, exc
@@ -159,13 +159,12 @@ def _understood(args, paths):
             yield done(pending.popleft())
     finally:
         if pool is not None:
-            pool.terminate()
-            pool.join()
+            pool.close()
 
 
 def run(args) -> int:
     """Run ``bendpath segment``; return 0 when every input was processed."""
-    from bendpath_ros.core.render import overlay, reconstruction_view
+    from bendpath_ros.workers import BrokenProcessPool
 
     out = Path(args.out)
     try:
@@ -173,12 +172,27 @@ def run(args) -> int:
     except OSError as exc:
         print(f'bendpath segment: cannot create {out}: {exc}', file=sys.stderr)
         return 1
-    status = 0
     result: dict[str, dict] = {}
     paths = list_images(args.inputs)
     if not paths:
         print('bendpath segment: no input images', file=sys.stderr)
         return 1
+    try:
+        status = _write_outputs(args, paths, out, result)
+    except BrokenProcessPool as exc:
+        print(f'bendpath segment: a worker process died ({exc}); the outputs before it '
+              'are written', file=sys.stderr)
+        status = 1
+    if args.json and not write_json(args.json, result, 'segment'):
+        return 1
+    return status
+
+
+def _write_outputs(args, paths, out: Path, result: dict) -> int:
+    """Write every input's mask (and overlays) and fill ``result``; return the status."""
+    from bendpath_ros.core.render import overlay, reconstruction_view
+
+    status = 0
     for (path, img, focal, r), name in zip(_understood(args, paths), output_names(paths),
                                            strict=True):
         if isinstance(r, ValueError):
@@ -197,6 +211,4 @@ def run(args) -> int:
             print(f'bendpath segment: {path}: cannot write to {out}', file=sys.stderr)
             status = 1
         result[name] = {**result_json(r), 'focal_px': focal}
-    if args.json and not write_json(args.json, result, 'segment'):
-        return 1
     return status

@@ -44,7 +44,6 @@ message.
 from __future__ import annotations
 
 import math
-import multiprocessing
 import sys
 import threading
 import time
@@ -83,7 +82,7 @@ from bendpath_ros.nodes.outputs import (
 from bendpath_ros.nodes.parameters import ParameterBinding, StartupParameterError
 from bendpath_ros.nodes.pipeline_file import PipelineFileError, load_pipeline_config
 from bendpath_ros.nodes.runtime import endpoints, run_node
-from bendpath_ros.workers import start_pool, understand_frame
+from bendpath_ros.workers import BrokenProcessPool, FramePool
 
 
 @dataclass(frozen=True)
@@ -172,11 +171,15 @@ class _Stats:
         self.last_seq: dict[str, int] = {}
 
 
-@dataclass
+@dataclass(eq=False)
 class _Job:
-    """A frame whose pipeline call runs in a worker process (``workers`` > 1)."""
+    """A frame whose pipeline call runs in a worker process (``workers`` > 1).
 
-    result: object          # the pool's AsyncResult of (SceneUnderstanding, ms)
+    Compared by identity (``eq=False``): the pipeline holds each frame once.
+    """
+
+    result: object          # the pool's Future of (SceneUnderstanding, ms)
+    generation: int         # FramePool.generation when it was handed out
     header: object
     image: object
     stamp: float
@@ -238,7 +241,7 @@ class PerceiveNode(Node):
         self._session_lock = threading.Lock()     # worker thread vs. collector thread
         self._collector = None
         if cfg['node'].workers > 1:
-            self._pool = start_pool(cfg['node'].workers)
+            self._pool = FramePool(cfg['node'].workers)
             self._collector = threading.Thread(target=self._collect, name='perceive-collector',
                                                daemon=True)
             self._collector.start()
@@ -390,9 +393,14 @@ class PerceiveNode(Node):
             static_ms = (time.perf_counter() - t_static) * 1e3
             args = (image, self._session.config.method, self._session.pipeline_config,
                     exclude)
-        job = _Job(self._pool.apply_async(understand_frame, args), msg.header, image, stamp,
-                   start, static_ms, source, focal)
         with self._lock:
+            try:
+                future = self._pool.submit(*args)
+            except BrokenProcessPool as exc:      # a worker died while none was busy
+                self._restart_locked(exc, self._pool.generation)
+                future = self._pool.submit(*args)
+            job = _Job(future, self._pool.generation, msg.header, image, stamp, start,
+                       static_ms, source, focal)
             self._in_flight.append(job)
             self._lock.notify_all()
 
@@ -406,11 +414,15 @@ class PerceiveNode(Node):
                     return
                 job = self._in_flight[0]
             try:
-                scene, ms = job.result.get(timeout=0.5)
-            except multiprocessing.TimeoutError:
+                scene, ms = job.result.result(timeout=0.5)
+            except TimeoutError:
+                continue
+            except BrokenProcessPool as exc:
+                with self._lock:
+                    self._restart_locked(exc, job.generation)
                 continue
             except Exception as exc:  # noqa: BLE001 - the node must survive any frame
-                self._drop_head()
+                self._drop(job)
                 if not self._running:
                     return
                 self._count_failure('pipeline', exc)
@@ -422,12 +434,32 @@ class PerceiveNode(Node):
             except Exception as exc:  # noqa: BLE001
                 self._count_failure('output', exc)
             finally:
-                self._drop_head()
+                self._drop(job)
 
-    def _drop_head(self) -> None:
+    def _restart_locked(self, exc: Exception, generation: int) -> None:
+        """Start new workers after one died (caller holds the lock); count the lost frames.
+
+        Only once per dead pool: a frame of an earlier ``generation`` than the pool's
+        finds it restarted already.  The frames handed to the dead pool are lost.
+        """
+        lost = [j for j in self._in_flight if j.generation == generation]
+        for j in lost:
+            self._in_flight.remove(j)
+        self._lock.notify_all()
+        if generation != self._pool.generation or not self._running:
+            return
+        self._pool.restart()
+        self.stats.errors += len(lost)
+        self.stats.last_problem = f'worker process died: {exc!r}'
+        self.get_logger().error(f'a worker process died ({exc!r}): {len(lost)} frame(s) '
+                                'skipped, workers restarted',
+                                throttle_duration_sec=self._throttle())
+
+    def _drop(self, job: _Job) -> None:
+        """Take a finished frame out of the pipeline (unless a restart took it already)."""
         with self._lock:
-            if self._in_flight:
-                self._in_flight.popleft()
+            if job in self._in_flight:
+                self._in_flight.remove(job)
             self._lock.notify_all()
 
     def _publish(self, result, header, image, start: float, source: str, focal: float
@@ -530,8 +562,7 @@ class PerceiveNode(Node):
         if self._collector is not None and self._collector.is_alive():
             self._collector.join(timeout=5.0)
         if self._pool is not None:
-            self._pool.terminate()
-            self._pool.join()
+            self._pool.close()
         super().destroy_node()
 
 
