@@ -178,3 +178,12 @@ def test_a_worker_killed_is_replaced_and_the_node_goes_on(tmp_path, frames):
     finally:
         probe.close()
         node.close()
+
+
+def test_the_node_benchmark_gives_perceive_as_many_cpus_as_workers(monkeypatch):
+    import bendpath_ros.replay.bench as bench
+    monkeypatch.setattr(bench.os, 'sched_getaffinity', lambda pid: {0, 1, 2, 3})
+    assert bench.cpu_plan() == ({0}, {1, 2, 3})
+    assert bench.cpu_plan(2) == ({0, 1}, {2, 3})
+    assert bench.cpu_plan(4) == ({0, 1, 2, 3}, None)      # nothing left: the rest shares
+    assert bench.cpu_plan(9) == ({0, 1, 2, 3}, None)

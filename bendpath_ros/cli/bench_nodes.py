@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -35,6 +36,9 @@ def register(subparsers, name: str, summary: str) -> None:
     p.add_argument('--frames', type=int, default=24,
                    help='distinct synthetic frames looped (default 24)')
     p.add_argument('--domain-id', type=int, default=58, help='ROS_DOMAIN_ID (default 58)')
+    p.add_argument('--workers', type=int, default=1, metavar='N',
+                   help="perceive's workers parameter and bag process --jobs, on N CPUs "
+                   '(default 1)')
     p.set_defaults(func=run)
 
 
@@ -48,8 +52,11 @@ def run(args) -> int:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    perceive_cpus, own_cpus = bench.cpu_plan()
-    results: dict = {'perceive_cpus': sorted(perceive_cpus),
+    if args.workers < 1:
+        print('bendpath bench-nodes: --workers must be >= 1', file=sys.stderr)
+        return 2
+    perceive_cpus, own_cpus = bench.cpu_plan(args.workers)
+    results: dict = {'workers': args.workers, 'perceive_cpus': sorted(perceive_cpus),
                      'own_cpus': sorted(own_cpus) if own_cpus else None, 'sizes': {}}
     started = time.monotonic()
 
@@ -67,7 +74,7 @@ def run(args) -> int:
         seconds = args.memory_minutes * 60.0
         say(f'memory: 30 Hz at 640x480 for {args.memory_minutes:g} min ...')
         long = bench.trial(bag, out / 'logs_memory', args.domain_id, (640, 480), 30.0,
-                           seconds, perceive_cpus, own_cpus)
+                           seconds, perceive_cpus, own_cpus, workers=args.workers)
         first, last = long.rss_samples[1] if len(long.rss_samples) > 1 else \
             long.rss_samples[0], long.rss_samples[-1]
         for name in ('perceive', 'advise'):
@@ -104,7 +111,7 @@ def _measure_size(args, label, out, perceive_cpus, own_cpus, say) -> dict:
     def run_trial(name, hz, qos='reliable'):
         result = bench.trial(bag, out / f'logs_{label}_{name}', args.domain_id,
                              (width, height), hz, args.trial_seconds, perceive_cpus,
-                             own_cpus, qos=qos)
+                             own_cpus, qos=qos, workers=args.workers)
         say(f'{label}: {hz:g} Hz in, {qos} input QoS: processed '
             f'{result.processed_hz:.1f} Hz, dropped {result.dropped}/{result.published}'
             f'{_breakdown(result)}, latency median {_ms(result.latency(50))} ms, p95 '
@@ -128,7 +135,7 @@ def _measure_size(args, label, out, perceive_cpus, own_cpus, say) -> dict:
            f'{_ms(steady.lag_growth_ms)} ms' if sustained else
            'no rate tried kept the drops under 1 %'))
     offline = bench.bag_process_throughput(bag, out / f'processed_{label}',
-                                           perceive_cpus)
+                                           perceive_cpus, jobs=args.workers)
     fps = offline.frames / offline.wall_s
     say(f'{label}: bag process {fps:.1f} frames/s = x{offline.realtime_factor:.2f} '
         f'real time of the 30 Hz bag (baseline understand() alone: '

@@ -24,6 +24,10 @@ Every figure is measured in one run against a baseline of the same run:
 ``perceive`` is pinned to one CPU (``perceive_cpu``); this process (player, recorder,
 baseline) runs on the other when there is one.  The frames are the synthetic drive,
 looped and re-stamped with the publication time.
+
+``workers`` N > 1 measures ``perceive -p workers:=N`` (and ``bag process --jobs N``): the
+node and its worker processes are pinned to N CPUs; this process runs on the others, or
+shares them when there are no more.  The baseline stays one ``understand()`` on one core.
 """
 
 from __future__ import annotations
@@ -89,12 +93,16 @@ def _affinity(cpus: set[int] | None) -> None:
         os.sched_setaffinity(0, cpus)
 
 
-def cpu_plan() -> tuple[set[int], set[int] | None]:
-    """Return (perceive's CPU, this process' CPUs): two different cores when possible."""
+def cpu_plan(workers: int = 1) -> tuple[set[int], set[int] | None]:
+    """Return (perceive's CPUs, this process' CPUs): different cores when possible.
+
+    perceive gets ``workers`` CPUs (at most all of them); this process the rest, or None
+    (no pinning) when none are left.
+    """
     cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else [0]
-    if len(cpus) >= 2:
-        return {cpus[0]}, set(cpus[1:])
-    return {cpus[0]}, None
+    n = max(1, min(int(workers), len(cpus)))
+    own = set(cpus[n:])
+    return set(cpus[:n]), own or None
 
 
 def make_frames_bag(path: Path, width: int, height: int, frames: int, rate_hz: float = 30.0):
@@ -165,7 +173,7 @@ def analyse(run, size, input_hz: float, duration_s: float) -> TrialResult:
 
 def trial(bag_path: Path, work_dir: Path, domain_id: int, size, input_hz: float,
           duration_s: float, perceive_cpus, own_cpus, qos: str = 'reliable',
-          progress=None) -> TrialResult:
+          progress=None, workers: int = 1) -> TrialResult:
     """Run the nodes with the bag looped at ``input_hz`` for ``duration_s``.
 
     ``qos`` is perceive's ``qos_reliability``: ``reliable`` measures what the node keeps
@@ -176,7 +184,7 @@ def trial(bag_path: Path, work_dir: Path, domain_id: int, size, input_hz: float,
     _affinity(own_cpus)
     try:
         run = run_live(bag_path, work_dir, domain_id, advise_params={'twist_stamped': True},
-                       perceive_params={'qos_reliability': qos},
+                       perceive_params={'qos_reliability': qos, 'workers': int(workers)},
                        record_topics=BENCH_TOPICS, perceive_cpus=perceive_cpus,
                        loop_rate_hz=input_hz, loop_duration_s=duration_s, settle_s=1.0,
                        progress=progress)
@@ -185,12 +193,12 @@ def trial(bag_path: Path, work_dir: Path, domain_id: int, size, input_hz: float,
     return analyse(run, size, input_hz, duration_s)
 
 
-def bag_process_throughput(bag_path: Path, out: Path, cpus: set[int]):
-    """Run ``bag process`` pinned to ``cpus``; return its summary."""
+def bag_process_throughput(bag_path: Path, out: Path, cpus: set[int], jobs: int = 1):
+    """Run ``bag process --jobs jobs`` pinned to ``cpus``; return its summary."""
     from bendpath_ros.bags.process import ProcessOptions, process_bag
     saved = os.sched_getaffinity(0)
     _affinity(cpus)
     try:
-        return process_bag(bag_path, out, ProcessOptions(overwrite=True))
+        return process_bag(bag_path, out, ProcessOptions(overwrite=True, jobs=int(jobs)))
     finally:
         _affinity(saved)
