@@ -32,7 +32,8 @@ pipeline call to one of ``workers`` processes (:mod:`bendpath_ros.workers`) as s
 is free, so up to ``workers`` frames are in the pipeline at once; a collector thread takes
 their results in the order they were handed out, folds them into the session
 (:meth:`~bendpath_ros.core.session.PerceptionSession.finish`) and publishes them.  The
-outputs of each frame are what one process would give for the same frames; the node then
+outputs of each frame are what one process would give for the same frames (a stamp going
+backwards, which resets the session, aside); the node then
 keeps up with a camera up to ``workers`` times faster (the latency of a frame stays what
 the pipeline takes).
 
