@@ -125,7 +125,8 @@ def test_processing_is_deterministic(drive, tmp_path):
     assert '/bendpath/overlay' not in first
 
 
-def test_truncated_input_keeps_processed_frames_and_fails(drive, tmp_path):
+@pytest.mark.parametrize('jobs', [1, 2])
+def test_truncated_input_keeps_processed_frames_and_fails(drive, tmp_path, jobs):
     storage = next(drive.glob('*.mcap'))
     cut = tmp_path / 'cut.mcap'
     data = storage.read_bytes()
@@ -135,7 +136,7 @@ def test_truncated_input_keeps_processed_frames_and_fails(drive, tmp_path):
         good.extend(ImageBag(cut))
     assert 0 < len(good) < FRAMES
     with pytest.raises(BagCorruptError) as info:
-        process_bag(cut, tmp_path / 'out')
+        process_bag(cut, tmp_path / 'out', ProcessOptions(jobs=jobs))
     assert info.value.count == len(good) and str(cut) in str(info.value)
     topics = read_topics(tmp_path / 'out')  # closed properly: readable
     assert all(len(v) == len(good) for v in topics.values()) and len(topics) == 6
