@@ -187,3 +187,30 @@ def test_the_node_benchmark_gives_perceive_as_many_cpus_as_workers(monkeypatch):
     assert bench.cpu_plan(2) == ({0, 1}, {2, 3})
     assert bench.cpu_plan(4) == ({0, 1, 2, 3}, None)      # nothing left: the rest shares
     assert bench.cpu_plan(9) == ({0, 1, 2, 3}, None)
+
+
+def test_the_memory_of_a_node_counts_its_worker_processes():
+    import subprocess
+    import sys
+
+    from bendpath_ros.replay.processes import child_pids, read_rss_kib, read_tree_rss_kib
+    parent = subprocess.Popen([sys.executable, '-c', (
+        'import subprocess, sys, time\n'
+        "code = 'import time; print(1, flush=True); time.sleep(30)'\n"
+        "kids = [subprocess.Popen([sys.executable, '-c', code], stdout=subprocess.PIPE)"
+        ' for _ in range(2)]\n'
+        '[k.stdout.readline() for k in kids]\n'      # both started and settled
+        "print('ready', flush=True)\n"
+        'time.sleep(30)\n')], stdout=subprocess.PIPE, text=True)
+    try:
+        assert parent.stdout.readline().strip() == 'ready'
+        kids = child_pids(parent.pid)
+        assert len(kids) == 2
+        own = read_rss_kib(parent.pid)[0]
+        total = read_tree_rss_kib(parent.pid)[0]
+        assert total == own + sum(read_rss_kib(k)[0] for k in kids)
+    finally:
+        for pid in child_pids(parent.pid):
+            os.kill(pid, signal.SIGKILL)
+        parent.kill()
+        parent.wait()

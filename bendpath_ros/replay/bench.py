@@ -16,8 +16,8 @@ Every figure is measured in one run against a baseline of the same run:
   the trial (median of the last third minus median of the first third, and the
   least-squares trend in ms per minute; about 0 = no growing lag);
 - **latency and drops at 30 Hz** at each size;
-- **memory**: resident set (VmRSS) of each node sampled every 10 s during a long 30 Hz
-  run (default 10 minutes);
+- **memory**: resident set (VmRSS) of each node, with the worker processes it started,
+  sampled every 10 s during a long 30 Hz run (default 10 minutes);
 - **bag process**: frames per second and the factor relative to real time on a 30 Hz bag,
   against the baseline pipeline time.
 

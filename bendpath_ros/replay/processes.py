@@ -133,6 +133,42 @@ def read_rss_kib(pid: int) -> tuple[int, int] | None:
     return values['VmRSS'], values.get('VmHWM', values['VmRSS'])
 
 
+def child_pids(pid: int) -> list[int]:
+    """Return the processes started by ``pid`` and by those, from ``/proc`` (Linux)."""
+    out, todo = [], [pid]
+    while todo:
+        current = todo.pop()
+        try:
+            tasks = list(Path(f'/proc/{current}/task').iterdir())
+        except OSError:
+            continue
+        for task in tasks:
+            try:
+                kids = [int(k) for k in (task / 'children').read_text().split()]
+            except (OSError, ValueError):
+                continue
+            out.extend(kids)
+            todo.extend(kids)
+    return out
+
+
+def read_tree_rss_kib(pid: int) -> tuple[int, int] | None:
+    """``(VmRSS, VmHWM)`` summed over a process and the processes it started, KiB.
+
+    None when the process itself is gone.  The node's worker processes (``workers``) are
+    part of what it costs.
+    """
+    own = read_rss_kib(pid)
+    if own is None:
+        return None
+    rss, hwm = own
+    for child in child_pids(pid):
+        values = read_rss_kib(child)
+        if values is not None:
+            rss, hwm = rss + values[0], hwm + values[1]
+    return rss, hwm
+
+
 class NodeProcess:
     """One node running in its own process.
 
@@ -186,8 +222,8 @@ class NodeProcess:
         return self.process.poll() is None
 
     def rss_kib(self) -> tuple[int, int] | None:
-        """``(VmRSS, VmHWM)`` in KiB, or None when the process has ended."""
-        return read_rss_kib(self.pid)
+        """``(VmRSS, VmHWM)`` in KiB with its worker processes, or None when it has ended."""
+        return read_tree_rss_kib(self.pid)
 
     def log_tail(self, lines: int = 15) -> str:
         """Return the last ``lines`` lines of the process output."""
