@@ -27,7 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bendpath_ros.bags.reader import COMPRESSED_TYPE, ImageBag
+from bendpath_ros.bags.reader import COMPRESSED_TYPE, ImageBag, cdr_header_stamp_ns
 from bendpath_ros.replay.processes import NodeProcess, ros_environment, write_fastdds_profile
 from bendpath_ros.replay.recorder import Received
 
@@ -295,17 +295,21 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
         start_ns = time.time_ns()
         wait_for(quiet, timeout=30.0, period=0.05)
         frame_topics = [node.resolve_topic_name(t) for t in topics if t in FRAME_TOPICS]
+        advice_topic = node.resolve_topic_name('cmd_vel_advice') \
+            if 'cmd_vel_advice' in topics else None
 
         def all_outputs_in() -> bool:
             # perceive's newest status has counted every frame whose outputs arrived
             # (status and outputs travel on different topics, in no guaranteed order: the
-            # next status, 1 Hz by default, catches up), and every per-frame output of
-            # the counted frames has arrived (a reliable sample held back by a
-            # retransmission, e.g. a large mask, can arrive late)
+            # next status, 1 Hz by default, catches up), every per-frame output of the
+            # counted frames has arrived (a reliable sample held back by a
+            # retransmission, e.g. a large mask, can arrive late), and so has the advice
+            # on every slope (one more hop: the last frame's comes last)
             received = recorder.snapshot()
             done = perceive_counters(received).get('frames_processed')
             return done is not None and all(
-                sum(m.topic == t for m in received) == done for t in frame_topics)
+                sum(m.topic == t for m in received) == done for t in frame_topics) \
+                and _advised_every_slope(received, slope_topic, advice_topic)
         wait_for(all_outputs_in, timeout=10.0, period=0.1)
         run.received = recorder.snapshot()
         run.types = dict(recorder.types)
@@ -382,6 +386,20 @@ def _advice_settled(received: list[Received], topic: str) -> bool:
             msg = deserialize_message(message.rawdata, message_class(message.msgtype))
             speeds.append((msg.twist if hasattr(msg, 'twist') else msg).linear.x)
     return len(speeds) >= 2 and speeds[-1] == speeds[-2]
+
+
+def _advised_every_slope(received: list[Received], slope_topic: str,
+                         advice_topic: str | None) -> bool:
+    """Tell whether a stamped advice with each recorded slope's stamp was recorded.
+
+    True without recorded advice or with unstamped advice (``Twist``: nothing to match).
+    """
+    advice = [m for m in received if m.topic == advice_topic]
+    if advice_topic is None or not advice or not advice[0].msgtype.endswith('TwistStamped'):
+        return True
+    stamps = {cdr_header_stamp_ns(m.rawdata) for m in advice}
+    return all(cdr_header_stamp_ns(m.rawdata) in stamps
+               for m in received if m.topic == slope_topic)
 
 
 def perceive_counters(received: list[Received]) -> dict[str, int]:
