@@ -66,9 +66,12 @@ class FramePool:
     """``jobs`` spawned worker processes running ``target`` (:func:`understand_frame`).
 
     ``submit(*args)`` returns a :class:`~concurrent.futures.Future`; ``close()`` stops the
-    workers (frames not started are dropped, a running one is waited for).
-    ``generation`` counts the restarts: a future of an earlier generation belongs to
-    workers that are gone.
+    workers (frames not started are dropped, a running one is waited for).  With
+    ``jobs`` 1 there is no worker: ``submit`` runs ``target`` in the calling thread and
+    returns its result (or exception) as a finished future, so that callers have one
+    code path.  :attr:`ahead` is how many frames a caller keeps in flight before it
+    waits for the oldest (0 in the calling thread).  ``generation`` counts the
+    restarts: a future of an earlier generation belongs to workers that are gone.
     """
 
     def __init__(self, jobs: int, target: Callable = understand_frame) -> None:
@@ -76,7 +79,8 @@ class FramePool:
             raise ValueError(f'jobs must be >= 1, got {jobs}')
         self.jobs, self.target = int(jobs), target
         self.generation = 0
-        self._executor = self._start()
+        self.ahead = 2 * self.jobs if self.jobs > 1 else 0
+        self._executor = self._start() if self.jobs > 1 else None
 
     def _start(self) -> ProcessPoolExecutor:
         import multiprocessing
@@ -88,15 +92,25 @@ class FramePool:
         return executor
 
     def submit(self, *args) -> Future:
-        """Run ``target(*args)`` in a worker."""
-        return self._executor.submit(self.target, *args)
+        """Run ``target(*args)`` in a worker (``jobs`` 1: here, now)."""
+        if self._executor is not None:
+            return self._executor.submit(self.target, *args)
+        done: Future = Future()
+        try:
+            done.set_result(self.target(*args))
+        except Exception as exc:  # noqa: BLE001 - re-raised by done.result(), as a pool does
+            done.set_exception(exc)
+        return done
 
     def restart(self) -> None:
         """Replace a broken pool by fresh workers."""
+        if self._executor is None:
+            return
         self._executor.shutdown(wait=False, cancel_futures=True)
         self._executor = self._start()
         self.generation += 1
 
     def close(self) -> None:
         """Stop the workers."""
-        self._executor.shutdown(wait=True, cancel_futures=True)
+        if self._executor is not None:
+            self._executor.shutdown(wait=True, cancel_futures=True)

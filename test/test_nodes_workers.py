@@ -24,6 +24,7 @@ from sensor_msgs.msg import Image
 from bendpath_ros.core.session import PerceptionSession
 from bendpath_ros.core.synthetic import SceneSpec, generate_sequence
 from bendpath_ros.messages.image_codec import fill_image
+from bendpath_ros.replay.processes import child_pids
 
 DOMAIN = 65
 NODE = 'perceive_workers'
@@ -159,9 +160,7 @@ def test_a_worker_killed_is_replaced_and_the_node_goes_on(tmp_path, frames):
             probe.spin_until(lambda: any(stamp(m) == stamp(msg) for m in slopes), 60,
                              f'the slope of frame {k}', node)
         answered(0)
-        children = [int(p) for task in Path(f'/proc/{node.proc.pid}/task').iterdir()
-                    for p in (task / 'children').read_text().split()]
-        workers = [p for p in children
+        workers = [p for p in child_pids(node.proc.pid)
                    if b'spawn_main' in Path(f'/proc/{p}/cmdline').read_bytes()]
         assert len(workers) == 2
         os.kill(workers[0], signal.SIGKILL)
@@ -193,7 +192,7 @@ def test_the_memory_of_a_node_counts_its_worker_processes():
     import subprocess
     import sys
 
-    from bendpath_ros.replay.processes import child_pids, read_rss_kib, read_tree_rss_kib
+    from bendpath_ros.replay.processes import read_rss_kib, read_tree_rss_kib
     parent = subprocess.Popen([sys.executable, '-c', (
         'import subprocess, sys, time\n'
         "code = 'import time; print(1, flush=True); time.sleep(30)'\n"

@@ -356,8 +356,8 @@ def _fmt(value) -> str:
 class _Frame:
     """A frame between its preparation and its finish (:func:`process_bag`).
 
-    ``image`` None: a malformed message (only its CSV row).  ``job``: the pipeline result
-    ``(SceneUnderstanding, ms)``, or the pool's pending result of it.
+    ``image`` None: a malformed message (only its CSV row).  ``job``: the future of the
+    pipeline result ``(SceneUnderstanding, ms)``.
     """
 
     row: dict
@@ -398,7 +398,7 @@ def process_bag(bag_path: str | Path, out: str | Path,
     )
     from bendpath_ros.nodes.outputs import build_outputs
     from bendpath_ros.replay.player import message_class
-    from bendpath_ros.workers import FramePool, understand_frame
+    from bendpath_ros.workers import FramePool
 
     options = options or ProcessOptions()
     bag = ImageBag(bag_path, options.topic)
@@ -424,7 +424,7 @@ def process_bag(bag_path: str | Path, out: str | Path,
     writer = BagWriter(out, storage='mcap', overwrite=options.overwrite)
     csv_path = Path(options.csv_path) if options.csv_path else out / 'frames.csv'
     failure: BagCorruptError | None = None
-    pool = FramePool(options.jobs) if options.jobs > 1 else None
+    pool = FramePool(options.jobs)
     pending: deque[_Frame] = deque()
     last_stamp: float | None = None
 
@@ -434,7 +434,7 @@ def process_bag(bag_path: str | Path, out: str | Path,
         if frame.image is None:                         # malformed: its row only
             table.row(frame.row, None)
             return
-        scene, ms = frame.job.result() if pool is not None else frame.job
+        scene, ms = frame.job.result()
         session.pipeline_config = frame.config
         result = session.finish(frame.stamp, scene, frame.static_ms + ms)
         advice = advisor.observe(frame.stamp, result.slope_rad, result.confidence)
@@ -473,7 +473,7 @@ def process_bag(bag_path: str | Path, out: str | Path,
                     malformed += 1
                     row['error'] = f'malformed image skipped: {err}'
                     pending.append(_Frame(row))
-                    drain(2 * options.jobs if pool is not None else 0)
+                    drain(pool.ahead)
                     continue
                 stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
                 if not math.isfinite(stamp):
@@ -495,19 +495,16 @@ def process_bag(bag_path: str | Path, out: str | Path,
                 t_static = time.perf_counter()
                 exclude = session.static_mask(image, stamp)
                 static_ms = (time.perf_counter() - t_static) * 1e3
-                job_args = (image, session.config.method, config, exclude)
-                job = (pool.submit(*job_args) if pool is not None
-                       else understand_frame(*job_args))
+                job = pool.submit(image, session.config.method, config, exclude)
                 pending.append(_Frame(row, message.log_time_ns, msg.header, image, stamp,
                                       config, t0, job, static_ms))
-                drain(0 if pool is None or backwards else 2 * options.jobs)
+                drain(0 if backwards else pool.ahead)
             drain()
         except BagCorruptError as err:
             failure = err
             drain()                                     # every frame before the damage
         finally:
-            if pool is not None:
-                pool.close()
+            pool.close()
             table.close()
     wall = time.perf_counter() - start
     if failure is not None:

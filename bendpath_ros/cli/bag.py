@@ -10,6 +10,8 @@ import sys
 import warnings
 from pathlib import Path
 
+from bendpath_ros.cli._args import positive_int
+
 DESCRIPTION = """\
 Work with rosbag2 bags (a directory with metadata.yaml and MCAP or sqlite3 storage) and
 bare .mcap files holding camera images (sensor_msgs/Image or CompressedImage).
@@ -92,7 +94,7 @@ def register(subparsers, name: str, summary: str) -> None:
     process.add_argument('--no-overlay', action='store_true',
                          help='do not write bendpath/overlay')
     process.add_argument('--force', action='store_true', help='replace an existing OUT')
-    process.add_argument('--jobs', type=_positive_int, default=1, metavar='N',
+    process.add_argument('--jobs', type=positive_int, default=1, metavar='N',
                          help='processes running the pipeline (default 1); the outputs are '
                          'the same, in bag order, faster on a machine with N cores')
     process.set_defaults(func=_run_process)
@@ -202,12 +204,6 @@ def _run_play(args) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
 
-
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'{text} is not a positive integer')
-    return value
 
 
 def _run_process(args) -> int:

@@ -9,9 +9,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 import time
 from pathlib import Path
+
+from bendpath_ros.cli._args import positive_int
 
 SIZES = {'640x480': (640, 480), '1280x720': (1280, 720)}
 
@@ -36,7 +37,7 @@ def register(subparsers, name: str, summary: str) -> None:
     p.add_argument('--frames', type=int, default=24,
                    help='distinct synthetic frames looped (default 24)')
     p.add_argument('--domain-id', type=int, default=58, help='ROS_DOMAIN_ID (default 58)')
-    p.add_argument('--workers', type=int, default=1, metavar='N',
+    p.add_argument('--workers', type=positive_int, default=1, metavar='N',
                    help="perceive's workers parameter and bag process --jobs, on N CPUs "
                    '(default 1)')
     p.set_defaults(func=run)
@@ -52,9 +53,6 @@ def run(args) -> int:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    if args.workers < 1:
-        print('bendpath bench-nodes: --workers must be >= 1', file=sys.stderr)
-        return 2
     perceive_cpus, own_cpus = bench.cpu_plan(args.workers)
     results: dict = {'workers': args.workers, 'perceive_cpus': sorted(perceive_cpus),
                      'own_cpus': sorted(own_cpus) if own_cpus else None, 'sizes': {}}

@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 
 from bendpath_ros.cli import _intrinsics
+from bendpath_ros.cli._args import positive_int
 from bendpath_ros.cli._json import write_json
 from bendpath_ros.cli.vp import list_images, output_names, read_image
 
@@ -42,19 +43,13 @@ def register(subparsers, name: str = 'segment', summary: str = '') -> None:
     p.add_argument('--overlay', action='store_true',
                    help='also write <stem>_overlay.png and <stem>_3d.png')
     p.add_argument('--json', metavar='FILE', help='write slopes, motions and surfaces')
-    p.add_argument('--jobs', type=_positive_int, default=1, metavar='N',
+    p.add_argument('--jobs', type=positive_int, default=1, metavar='N',
                    help='processes running the pipeline (default 1); the same outputs, '
                    'faster on a machine with N cores')
     add_pipeline_config_argument(p)
     _intrinsics.add_arguments(p)
     p.set_defaults(func=run)
 
-
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'{text} is not a positive integer')
-    return value
 
 
 def add_pipeline_config_argument(p: argparse.ArgumentParser) -> None:
@@ -121,19 +116,20 @@ def _understood(args, paths):
     """Yield ``(path, image, focal, result or ValueError)`` per input, in input order.
 
     With ``--jobs`` N the pipeline calls run in N worker processes
-    (:mod:`bendpath_ros.workers`), at most 2 N images ahead of the one being written.
+    (:class:`bendpath_ros.workers.FramePool`), at most 2 N images ahead of the one being
+    written.
     """
     from collections import deque
 
     from bendpath_ros.messages.camera_info import with_focal
-    from bendpath_ros.workers import FramePool, understand_frame
+    from bendpath_ros.workers import FramePool
 
-    pool = FramePool(args.jobs) if args.jobs > 1 else None
+    pool = FramePool(args.jobs)
     pending: deque = deque()
 
     def done(item):
         path, img, focal, job = item
-        if pool is not None and not isinstance(job, ValueError):
+        if not isinstance(job, ValueError):
             try:
                 job = job.result()[0]
             except ValueError as exc:
@@ -147,19 +143,16 @@ def _understood(args, paths):
                 focal = _intrinsics.focal_for(args, img.shape[1])
                 config = args.pipeline_config if focal is None \
                     else with_focal(args.pipeline_config, focal)
-                job_args = (img, args.method, config, None)
-                job = (pool.submit(*job_args) if pool is not None
-                       else understand_frame(*job_args)[0])
+                job = pool.submit(img, args.method, config, None)
             except ValueError as exc:
                 img, focal, job = None, None, exc
             pending.append((path, img, focal, job))
-            while len(pending) > (2 * args.jobs if pool is not None else 0):
+            while len(pending) > pool.ahead:
                 yield done(pending.popleft())
         while pending:
             yield done(pending.popleft())
     finally:
-        if pool is not None:
-            pool.close()
+        pool.close()
 
 
 def run(args) -> int:
