@@ -612,5 +612,7 @@ fusion:
   outline_far_plane: true
   # detect the line segments once, at the bending resolution (lines), and give the forest method its view of them instead of its own detection on the working image (one full-frame detection, a few ms less; the forest loses the coarse-scale edges only its own detection finds, docs/experiments.md "Speed, session 11")
   share_lines: false
+  # run the forest method in a second thread while the bending method runs in the calling one (when both run): the same results, a lower latency where a second core is free (OpenCV and most numpy calls release the GIL); off = one after the other
+  parallel_methods: false
   # a surface stays in the auto result when at least this fraction of its polygon agrees with the fused mask (path pixels under a floor, bending or road surface, no path under a side or overhead one); 0 keeps all [0.0, 1.0]
   surface_min_agreement: 0.5

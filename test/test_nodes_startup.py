@@ -8,6 +8,7 @@ started logs one INFO line saying what it subscribes and publishes.
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -103,3 +104,15 @@ def test_advise_says_when_it_is_ready(tmp_path):
     assert ('[advise]: ready: subscribes /bendpath/slope (Vector3Stamped), /cmd_vel '
             '(Twist); publishes /cmd_vel_advice (Twist), /bendpath/motion (String), '
             '/diagnostics (DiagnosticArray); mode filter; input QoS reliable, depth 10') in line
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason='needs two CPUs')
+def test_perceive_runs_auto_in_two_threads_unless_told_not_to(tmp_path):
+    assert line_says_two_threads(ready_line(tmp_path, 'perceive', []))
+    assert not line_says_two_threads(
+        ready_line(tmp_path, 'perceive', ['-p', 'parallel_methods:=false']))
+    assert not line_says_two_threads(ready_line(tmp_path, 'perceive', ['-p', 'workers:=2']))
+
+
+def line_says_two_threads(line: str) -> bool:
+    return line.endswith('; auto in two threads')

@@ -72,7 +72,10 @@ the two masks where both vote, ``(w_f c_f + w_b c_b) / (w_f + w_b) * (0.5 + 0.5 
 
 from __future__ import annotations
 
+import os
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 
 import cv2
@@ -133,6 +136,11 @@ class FusionConfig:
                        'detection on the working image (one full-frame detection, a few ms '
                        'less; the forest loses the coarse-scale edges only its own '
                        'detection finds, docs/experiments.md "Speed, session 11")'})
+    parallel_methods: bool = field(default=False, metadata={
+        'description': 'run the forest method in a second thread while the bending method '
+                       'runs in the calling one (when both run): the same results, a lower '
+                       'latency where a second core is free (OpenCV and most numpy calls '
+                       'release the GIL); off = one after the other'})
     surface_min_agreement: float = field(default=0.5, metadata={
         'description': 'a surface stays in the auto result when at least this fraction of its '
                        'polygon agrees with the fused mask (path pixels under a floor, bending '
@@ -347,6 +355,24 @@ def understand_forest_method(image: np.ndarray, config,
     return understand_forest(image, _configs(config)[0], exclude=exclude)
 
 
+_POOL_LOCK = threading.Lock()
+_POOL: tuple[int, ThreadPoolExecutor] | None = None
+
+
+def _method_threads() -> ThreadPoolExecutor:
+    """Return the process's thread pool for :attr:`FusionConfig.parallel_methods`.
+
+    Made on first use and again in a forked child (a fork copies the pool object but not
+    its threads, so the parent's would never run a job there).  Two threads, so two
+    callers of :func:`understand_auto` in different threads do not wait for each other.
+    """
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is None or _POOL[0] != os.getpid():
+            _POOL = (os.getpid(), ThreadPoolExecutor(2, thread_name_prefix='bendpath-forest'))
+        return _POOL[1]
+
+
 def understand_auto(image: np.ndarray, config,
                     exclude: np.ndarray | None = None) -> SceneUnderstanding:
     """Run the ``'auto'`` method: forest first, bending when needed, then :func:`fuse`.
@@ -359,6 +385,10 @@ def understand_auto(image: np.ndarray, config,
     config and both are fused.  ``exclude`` (a static region of the stream) is kept out
     of the forest road and its seed and of the bending method's colour-seeded outline
     (:func:`~bendpath_ros.core.pipeline.understand` clears every path label there).
+    With ``FusionConfig.parallel_methods`` (and the default gate) the forest method runs
+    in a second thread while the bending method runs in the caller's: neither reads the
+    other's result, so the outputs are those of the sequential run, and the frame takes
+    about the longer of the two where a second core is free.
 
     Each method detects its own line segments at its own scale: the bending method on
     the frame (``config.lines``: its far, thin boards and rails need the resolution), the
@@ -382,15 +412,29 @@ def understand_auto(image: np.ndarray, config,
         t0 = time.perf_counter()
         segments = detect_segments(image, line_cfg)
         lines_ms = (time.perf_counter() - t0) * 1000.0
-    forest = understand_forest(image, fcfg, segments=segments, exclude=exclude)
-    bending = None
-    run_bending = ucfg.bending_gate >= 1.0 or forest.confidence < ucfg.bending_gate
-    if run_bending and 'bending' in METHODS:
+    def run_bending_method() -> SceneUnderstanding:
         run = METHODS['bending']
         kwargs = {} if segments is None else {'segments': segments}
         if exclude is not None and takes_exclude(run):
             kwargs['exclude'] = exclude
-        bending = run(image, config, **kwargs)
+        return run(image, config, **kwargs)
+
+    bending = None
+    if ucfg.parallel_methods and ucfg.bending_gate >= 1.0 and 'bending' in METHODS:
+        # Both methods run whatever the forest finds: the forest method in a pool thread,
+        # the bending method here; each reads only the image, so the results are those of
+        # the sequential order.
+        pending = _method_threads().submit(understand_forest, image, fcfg,
+                                           segments=segments, exclude=exclude)
+        try:
+            bending = run_bending_method()
+        finally:
+            forest = pending.result()    # waits, also when the bending method raised
+    else:
+        forest = understand_forest(image, fcfg, segments=segments, exclude=exclude)
+        run_bending = ucfg.bending_gate >= 1.0 or forest.confidence < ucfg.bending_gate
+        if run_bending and 'bending' in METHODS:
+            bending = run_bending_method()
     result = fuse(forest, bending, ucfg)
     if segments is None:
         return result

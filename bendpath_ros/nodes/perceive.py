@@ -37,6 +37,11 @@ backwards, which resets the session, aside); the node then
 keeps up with a camera up to ``workers`` times faster (the latency of a frame stays what
 the pipeline takes).
 
+Two threads per frame (``parallel_methods``, on by default with ``workers`` 1 where the
+node may use two or more CPUs): method ``auto``'s forest method runs in a second thread
+while its bending method runs in the worker thread; the outputs are the same, a frame
+takes about the longer of the two methods instead of their sum.
+
 A message that cannot be decoded is skipped with a rate-limited warning and counted; an
 exception from the pipeline is logged and counted too: the node never dies from a
 message.
@@ -45,11 +50,12 @@ message.
 from __future__ import annotations
 
 import math
+import os
 import sys
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
@@ -124,6 +130,11 @@ class PerceiveConfig:
         'description': "processes running the pipeline; 1 = the node's own thread, more "
                        'process that many frames at once on as many cores (read-only)',
         'range': (1, 64)})
+    parallel_methods: bool = field(default=True, metadata={
+        'description': "method auto: run its two methods in two threads at once (the same "
+                       'results, lower latency); applies with workers 1 on a process that '
+                       'may use two or more CPUs, and sets the pipeline '
+                       "file's fusion.parallel_methods (read-only)"})
 
     def __post_init__(self) -> None:
         if self.qos_reliability not in ('best_effort', 'reliable'):
@@ -134,8 +145,22 @@ class PerceiveConfig:
                              'the node would have no input')
 
 
+def parallel_methods_apply(node: PerceiveConfig) -> bool:
+    """Whether the node runs ``auto``'s two methods in two threads (``parallel_methods``).
+
+    Only with ``workers`` 1 (more workers already keep the cores busy with frames) and when
+    the process may run on two or more CPUs (on one, the threads only take turns and cost
+    a little more than running one after the other).
+    """
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):    # not Linux
+        cpus = os.cpu_count() or 1
+    return bool(node.parallel_methods) and node.workers == 1 and cpus >= 2
+
+
 READ_ONLY = ('qos_reliability', 'qos_depth', 'subscribe_image', 'subscribe_compressed',
-             'use_camera_info', 'workers')
+             'use_camera_info', 'workers', 'parallel_methods')
 
 
 def parameter_groups() -> dict:
@@ -201,8 +226,9 @@ class PerceiveNode(Node):
         self._params = ParameterBinding(self, parameter_groups(), READ_ONLY,
                                         self._on_params)
         cfg = self._params.configs
+        self._parallel = parallel_methods_apply(cfg['node'])
         try:
-            pipeline = load_pipeline_config(cfg['node'].pipeline_config)
+            pipeline = self._load_pipeline(cfg['node'].pipeline_config)
         except PipelineFileError as exc:
             raise StartupParameterError(
                 f"invalid start-up parameter 'pipeline_config': {exc}") from None
@@ -254,9 +280,17 @@ class PerceiveNode(Node):
             f'ready: {endpoints(self)}; method {cfg["session"].method}; input QoS '
             f'{node.qos_reliability}, depth {node.qos_depth}'
             + ('' if node.use_camera_info else '; camera_info not used')
-            + (f'; {node.workers} worker processes' if node.workers > 1 else ''))
+            + (f'; {node.workers} worker processes' if node.workers > 1 else '')
+            + ('; auto in two threads' if self._parallel and cfg['session'].method == 'auto'
+               else ''))
 
     # -- parameters -------------------------------------------------------------------
+    def _load_pipeline(self, path: str):
+        """Load a pipeline file; set its ``fusion.parallel_methods`` as the node runs it."""
+        pipeline = load_pipeline_config(path)
+        return replace(pipeline, fusion=replace(pipeline.fusion,
+                                                parallel_methods=self._parallel))
+
     def _on_params(self, changed: dict) -> None:
         # The session belongs to the worker thread: it takes the new configs before its
         # next frame, so a parameter call never waits for a frame to finish.  A pipeline
@@ -264,7 +298,7 @@ class PerceiveNode(Node):
         update = {k: v for k, v in changed.items() if k == 'session'}
         if 'node' in changed and changed['node'].pipeline_config != \
                 self._params.configs['node'].pipeline_config:
-            update['pipeline'] = load_pipeline_config(changed['node'].pipeline_config)
+            update['pipeline'] = self._load_pipeline(changed['node'].pipeline_config)
         with self._lock:
             self._session_update.update(update)
         if 'node' in changed and changed['node'].diagnostics_period != \
@@ -536,6 +570,12 @@ class PerceiveNode(Node):
                 'camera_info_received': str(s.camera_info_received),
                 'camera_info_rejected': str(s.camera_info_rejected),
                 'last_problem': s.last_problem,
+                # subscriptions each output publisher has matched (its own count, which
+                # can lag behind the graph's: a sample published before a reader matched
+                # never reaches that reader)
+                'matched_subscribers': ' '.join(
+                    f'{topic}={pub.get_subscription_count()}'
+                    for topic, pub in self._pubs.items()),
             }
             confidence = s.last_confidence
         level, message = DiagnosticStatus.OK, 'ok'

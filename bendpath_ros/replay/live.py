@@ -257,6 +257,18 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
                 f'{missing}, image subscribers {player.publisher.get_subscription_count()}, '
                 f'slope subscribers {node.count_subscribers("bendpath/slope")}\n'
                 + '\n'.join(f'--- {n}.log\n{p.log_tail()}' for n, p in nodes.items()))
+        # The graph's view (above) can run ahead of a publisher's own matching: wait
+        # until perceive reports that each recorded output's publisher has matched its
+        # readers (the recorder, and advise on the slope), so that no first frame's output
+        # is published before its reader matched.
+        wanted = {t: 1 for t in topics if t in FRAME_TOPICS}
+        wanted['bendpath/slope'] = 2
+        if not wait_for(lambda: (check_nodes() or True) and _publishers_matched(
+                recorder.snapshot(), wanted), timeout=match_timeout_s, period=0.1):
+            raise LiveRunError(
+                f'perceive did not match its readers within {match_timeout_s:.0f} s '
+                f'(wanted {wanted}, last reported '
+                f'{perceive_matched(recorder.snapshot())})\n{nodes["perceive"].log_tail()}')
         advice_topic = node.resolve_topic_name('cmd_vel_advice')
         if advice_topic in recorder.types:
             say('waiting for advise to settle in its start-up fail-safe ...')
@@ -400,6 +412,30 @@ def _advised_every_slope(received: list[Received], slope_topic: str,
     stamps = {cdr_header_stamp_ns(m.rawdata) for m in advice}
     return all(cdr_header_stamp_ns(m.rawdata) in stamps
                for m in received if m.topic == slope_topic)
+
+
+def perceive_matched(received: list[Received]) -> dict[str, int]:
+    """Return the matched subscriptions per output of the last ``perceive`` status.
+
+    ``{}`` before any status arrived (or from a ``perceive`` that does not report them).
+    """
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+    for message in reversed(received):
+        if message.topic != DIAGNOSTICS_TOPIC:
+            continue
+        for status in deserialize_message(message.rawdata, DiagnosticArray).status:
+            values = {kv.key: kv.value for kv in status.values}
+            if 'matched_subscribers' in values:
+                pairs = (item.rpartition('=') for item in values['matched_subscribers'].split())
+                return {topic: int(n) for topic, _, n in pairs if n.isdigit()}
+    return {}
+
+
+def _publishers_matched(received: list[Received], wanted: dict[str, int]) -> bool:
+    """Tell whether perceive's last status shows at least ``wanted`` readers per output."""
+    got = perceive_matched(received)
+    return bool(got) and all(got.get(t, 0) >= n for t, n in wanted.items())
 
 
 def perceive_counters(received: list[Received]) -> dict[str, int]:
