@@ -37,10 +37,11 @@ backwards, which resets the session, aside); the node then
 keeps up with a camera up to ``workers`` times faster (the latency of a frame stays what
 the pipeline takes).
 
-Two threads per frame (``parallel_methods``, on by default with ``workers`` 1 where the
+Two threads per frame (``parallel_methods``, off by default; with ``workers`` 1 where the
 node may use two or more CPUs): method ``auto``'s forest method runs in a second thread
-while its bending method runs in the worker thread; the outputs are the same, a frame
-takes about the longer of the two methods instead of their sum.
+while its bending method runs in the worker thread; the outputs are the same, and a frame
+takes about the longer of the two methods instead of their sum where a core is idle (with
+the camera driver busy on the same cores it gains nothing, docs/measurements.md).
 
 A message that cannot be decoded is skipped with a rate-limited warning and counted; an
 exception from the pipeline is logged and counted too: the node never dies from a
@@ -130,11 +131,11 @@ class PerceiveConfig:
         'description': "processes running the pipeline; 1 = the node's own thread, more "
                        'process that many frames at once on as many cores (read-only)',
         'range': (1, 64)})
-    parallel_methods: bool = field(default=True, metadata={
+    parallel_methods: bool = field(default=False, metadata={
         'description': "method auto: run its two methods in two threads at once (the same "
-                       'results, lower latency); applies with workers 1 on a process that '
-                       'may use two or more CPUs, and sets the pipeline '
-                       "file's fusion.parallel_methods (read-only)"})
+                       'results; faster only where a core is idle, docs/measurements.md); '
+                       'applies with workers 1 on a process that may use two or more CPUs, '
+                       "and sets the pipeline file's fusion.parallel_methods (read-only)"})
 
     def __post_init__(self) -> None:
         if self.qos_reliability not in ('best_effort', 'reliable'):
