@@ -117,7 +117,9 @@ def malformed(**changes):
 
 
 @pytest.mark.parametrize(('msg', 'reason'), [
-    (malformed(encoding='yuv422_yuy2'), 'unknown encoding'),
+    (malformed(encoding='nv21'), 'unknown encoding'),
+    (malformed(encoding='yuyv'), 'yuyv needs an even width'),
+    (malformed(encoding='bayer_rggb8', height=1, width=21, step=21), 'needs 2x2 pixels'),
     (malformed(encoding=''), 'unknown encoding'),
     (malformed(height=0), 'empty image'),
     (malformed(width=0, step=0), 'empty image'),

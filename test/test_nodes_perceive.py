@@ -26,6 +26,7 @@ from nodes_harness import (
 )
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
+from test_nodes_codec_camera import mosaic, packed_422
 from visualization_msgs.msg import MarkerArray
 
 from bendpath_ros.messages.image_codec import fill_image
@@ -187,6 +188,8 @@ CASES = [
     ('rgba8', cv2.cvtColor(BGR, cv2.COLOR_BGR2RGBA), 8),
     ('mono8', cv2.cvtColor(BGR, cv2.COLOR_BGR2GRAY), 5),
     ('mono16', cv2.cvtColor(BGR, cv2.COLOR_BGR2GRAY).astype(np.uint16) * 257, 2),
+    ('yuyv', packed_422(BGR, 'yuyv'), 4),          # a USB camera's raw format
+    ('bayer_rggb8', mosaic(BGR, 'RGGB'), 0),        # a machine-vision camera's
 ]
 
 
@@ -236,7 +239,7 @@ def test_compressed_input_is_processed(rig):
 def test_malformed_messages_are_skipped_counted_and_warned(rig):
     bad = [image_msg(BGR, 'bgr8', 3000, 0, 'bad'), image_msg(BGR, 'bgr8', 3001, 0, 'bad'),
            image_msg(BGR, 'bgr8', 3002, 0, 'bad')]
-    bad[0].encoding = 'yuv422'
+    bad[0].encoding = 'nv21'
     bad[1].data = bytes(100)            # shorter than height * step
     bad[2].height, bad[2].width = 0, 0  # zero dimensions
     corrupt = CompressedImage(format='jpeg')

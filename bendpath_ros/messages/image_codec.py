@@ -16,9 +16,17 @@ Every malformed message raises :class:`ImageDecodeError` with the reason, never 
 
 Encodings (REP 104 / sensor_msgs ``image_encodings``)
 -----------------------------------------------------
-``rgb8``, ``bgr8``, ``rgba8``, ``bgra8``, ``mono8``, ``mono16``; the OpenCV type names
-``8UC1`` (= mono8), ``8UC3`` (= bgr8, the cv_bridge convention), ``8UC4`` (= bgra8) and
-``16UC1`` (= mono16) are accepted as aliases.
+``rgb8``, ``bgr8``, ``rgba8``, ``bgra8``, ``mono8``, ``mono16``, their 16-bit colour
+versions ``rgb16``, ``bgr16``, ``rgba16``, ``bgra16``; the raw colour of machine-vision
+cameras, Bayer mosaics ``bayer_rggb8``, ``bayer_bggr8``, ``bayer_gbrg8``, ``bayer_grbg8``
+and their 16-bit versions (the letters are the colours of the top-left 2x2 block, as
+image_encodings defines them), demosaiced by OpenCV's bilinear interpolation; and the YUV
+4:2:2 of USB cameras (``usb_cam``, ``v4l2_camera``), ``uyvy`` (bytes U Y0 V Y1; the
+deprecated name ``yuv422``) and ``yuyv`` (Y0 U Y1 V; deprecated ``yuv422_yuy2``), whose
+width must be even.  The OpenCV type names ``8UC1`` (= mono8), ``8UC3`` (= bgr8, the
+cv_bridge convention), ``8UC4`` (= bgra8) and ``16UC1`` (= mono16) are accepted as
+aliases.  The 4:2:0 / 4:4:4 layouts ``nv21`` and ``nv24`` are not (their row layout is not
+described by ``step``); such a message is refused with the list of supported encodings.
 """
 
 from __future__ import annotations
@@ -48,15 +56,43 @@ class _Encoding:
     to_bgr: int | None  # cv2 colour conversion code, None = already grey or BGR
 
 
+_U8, _U16 = np.dtype(np.uint8), np.dtype(np.uint16)
+
+
+def _bayer_code(pattern: str) -> int:
+    """OpenCV's demosaicing code for an image_encodings Bayer pattern (top-left 2x2 block).
+
+    OpenCV >= 4.5.4 names the codes by that block (``COLOR_BayerRGGB2BGR``); older builds
+    only by the second row's two middle pixels (RGGB -> ``COLOR_BayerBG2BGR``), the same
+    values.
+    """
+    legacy = {'RGGB': 'BG', 'BGGR': 'RG', 'GBRG': 'GR', 'GRBG': 'GB'}[pattern]
+    return getattr(cv2, f'COLOR_Bayer{pattern}2BGR', None) or \
+        getattr(cv2, f'COLOR_Bayer{legacy}2BGR')
+
+
 _ENCODINGS: dict[str, _Encoding] = {
-    'rgb8': _Encoding(np.dtype(np.uint8), 3, cv2.COLOR_RGB2BGR),
-    'bgr8': _Encoding(np.dtype(np.uint8), 3, None),
-    'rgba8': _Encoding(np.dtype(np.uint8), 4, cv2.COLOR_RGBA2BGR),
-    'bgra8': _Encoding(np.dtype(np.uint8), 4, cv2.COLOR_BGRA2BGR),
-    'mono8': _Encoding(np.dtype(np.uint8), 1, None),
-    'mono16': _Encoding(np.dtype(np.uint16), 1, None),
+    'rgb8': _Encoding(_U8, 3, cv2.COLOR_RGB2BGR),
+    'bgr8': _Encoding(_U8, 3, None),
+    'rgba8': _Encoding(_U8, 4, cv2.COLOR_RGBA2BGR),
+    'bgra8': _Encoding(_U8, 4, cv2.COLOR_BGRA2BGR),
+    'mono8': _Encoding(_U8, 1, None),
+    'mono16': _Encoding(_U16, 1, None),
+    'rgb16': _Encoding(_U16, 3, cv2.COLOR_RGB2BGR),
+    'bgr16': _Encoding(_U16, 3, None),
+    'rgba16': _Encoding(_U16, 4, cv2.COLOR_RGBA2BGR),
+    'bgra16': _Encoding(_U16, 4, cv2.COLOR_BGRA2BGR),
+    'uyvy': _Encoding(_U8, 2, cv2.COLOR_YUV2BGR_UYVY),
+    'yuyv': _Encoding(_U8, 2, cv2.COLOR_YUV2BGR_YUY2),
+    **{f'bayer_{p.lower()}{bits}': _Encoding(dtype, 1, _bayer_code(p))
+       for p in ('RGGB', 'BGGR', 'GBRG', 'GRBG') for bits, dtype in ((8, _U8), (16, _U16))},
 }
-_ALIASES = {'8UC1': 'mono8', '8UC3': 'bgr8', '8UC4': 'bgra8', '16UC1': 'mono16'}
+_ALIASES = {'8UC1': 'mono8', '8UC3': 'bgr8', '8UC4': 'bgra8', '16UC1': 'mono16',
+            'yuv422': 'uyvy', 'yuv422_yuy2': 'yuyv'}
+#: Encodings of two pixels per 4-byte group (their width must be even).
+_PAIRED = ('uyvy', 'yuyv')
+#: Encodings that are a colour mosaic of one channel (demosaiced, at least 2x2 pixels).
+_MOSAIC = tuple(name for name in _ENCODINGS if name.startswith('bayer_'))
 
 #: Encodings :func:`decode_image` accepts (canonical names and aliases).
 SUPPORTED_ENCODINGS = tuple(_ENCODINGS) + tuple(_ALIASES)
@@ -124,6 +160,10 @@ def decode_image(msg, max_pixels: int = DEFAULT_MAX_PIXELS) -> tuple[np.ndarray,
     if height * width > max_pixels:
         raise ImageDecodeError(
             f'image {width}x{height} has more than max_pixels={max_pixels} pixels')
+    if encoding in _PAIRED and width % 2:
+        raise ImageDecodeError(f'{encoding} needs an even width, got {width}')
+    if encoding in _MOSAIC and (width < 2 or height < 2):
+        raise ImageDecodeError(f'a {encoding} mosaic needs 2x2 pixels, got {width}x{height}')
     row_bytes = width * layout.channels * layout.dtype.itemsize
     if step < row_bytes:
         raise ImageDecodeError(
@@ -146,7 +186,8 @@ def to_pipeline_image(pixels: np.ndarray, encoding: str) -> np.ndarray:
     """Convert decoded pixels to what the core pipeline takes: grey (H, W) or BGR (H, W, 3).
 
     The result is C-contiguous; grey and ``bgr8`` input without row padding is returned
-    without a copy.
+    without a copy.  Bayer mosaics and YUV 4:2:2 become BGR (uint8, or uint16 for the
+    16-bit mosaics and colours).
     """
     layout = _ENCODINGS[canonical_encoding(encoding)]
     if layout.to_bgr is not None:
