@@ -604,6 +604,8 @@ fusion:
   board_iou: 0.32
   # calibrated weight of a bending mask without board planes (before boardless_weight) [0.0, 1.0]
   boardless_iou: 0.35
+  # a bending mask without board planes votes only when the confidence of its Manhattan vanishing points (the structure it rests on) is at least this; 0 = always [0.0, 1.0]
+  boardless_min_vp: 0.5
   # boardless_weight applies also where the forest method found a road with a confidence below min_confidence (its road is then kept, with confidence 0, rather than replaced by a boardless bending mask)
   boardless_vs_weak_forest: true
   # the bending method (the only source of the slope) runs only when the forest confidence is below this; 1 = always (default), 0.3 = mask-only mode, about 3x faster [0.0, 1.0]

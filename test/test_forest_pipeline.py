@@ -174,7 +174,7 @@ def test_fusion_rule_confident_method_wins_agreement_is_kept():
     # Without a board plane the bending mask does not vote against a voting forest result
     # (boardless_weight 0), at a weight of 1 it votes as before, and where the forest
     # does not vote it decides alone.
-    boardless = _result('bending', b, 0.9, boards=False)
+    boardless = dataclasses.replace(_result('bending', b, 0.9, boards=False), vanishing=vps)
     assert fuse(_result('forest', a, 0.3), boardless, one).mask[0].tolist() == [1, 1, 1, 4, 4, 4]
     assert fuse(_result('forest', a, 0.3), boardless,
                 dataclasses.replace(one, boardless_weight=1.0)).mask[0].tolist() == [
@@ -202,10 +202,25 @@ def test_calibrated_fusion_weights_are_the_measured_ious_of_each_method():
     # ... but a boardless bending mask does not replace the forest's weak road
     kept = fuse(_result('forest', a, 0.05), _result('bending', b, 0.95, boards=False), cfg)
     assert kept.mask[0].tolist() == [1, 1, 1, 4, 4, 4] and kept.confidence == 0.0
-    # where the forest found no road the bending mask still decides alone
-    alone = fuse(_result('forest', np.zeros_like(a), 0.0),
-                 _result('bending', b, 0.9, boards=False), cfg)
-    assert alone.mask[0].tolist() == [0, 0, 2, 2, 2, 0]
+    # where the forest found no road a boardless bending mask decides alone when the
+    # Manhattan structure it rests on is supported (vanishing points at least
+    # boardless_min_vp) ...
+    def with_vps(result, confidence):
+        return dataclasses.replace(result, vanishing=VanishingPoints(
+            mvp=np.array([3.0, 0.0, 1.0]), vp2=np.array([1.0, 0.0, 0.0]),
+            vp3=np.array([0.0, 1.0, 0.0]), vps=np.eye(3), segment_vp=np.zeros(0, int),
+            confidence=confidence))
+    no_road = _result('forest', np.zeros_like(a), 0.0)
+    boardless = _result('bending', b, 0.9, boards=False)
+    alone = fuse(no_road, with_vps(boardless, 0.9), cfg)
+    assert alone.mask[0].tolist() == [0, 0, 2, 2, 2, 0] and alone.confidence > 0.0
+    # ... and not on weak vanishing points, or none: nothing votes, the forest's best
+    # guess stays, with confidence 0
+    for weak_structure in (with_vps(boardless, 0.3), boardless):
+        out = fuse(no_road, weak_structure, cfg)
+        assert out.mask[0].tolist() == [0, 0, 0, 0, 0, 0] and out.confidence == 0.0
+    # a bending mask on board planes needs no vanishing points
+    assert fuse(no_road, _result('bending', b, 0.9), cfg).mask[0].tolist() == [0, 0, 2, 2, 2, 0]
 
 
 def _quad(x0, y0, x1, y1):

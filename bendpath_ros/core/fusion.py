@@ -26,7 +26,9 @@ which its floor and bending surfaces rest on); without one, and with the forest 
 voting, its vote is multiplied by ``boardless_weight`` (default 0: it does not vote): on
 trails the bending mask has no such support.  Where the forest method does not vote (no
 road found, or below ``min_confidence``) the bending mask still decides alone, boards or
-not (a Manhattan corridor, the bending paper's home ground).
+not (a Manhattan corridor, the bending paper's home ground) -- without boards only where
+the Manhattan vanishing points it then rests on have at least ``boardless_min_vp`` of
+their full support; otherwise nothing votes and the frame's mask has confidence 0.
 
 So where the two agree the pixel is path, where they disagree the more confident method
 wins, and with equal weights the union is kept.  A method whose confidence is below
@@ -117,6 +119,10 @@ class FusionConfig:
     boardless_iou: float = field(default=0.35, metadata={
         'description': 'calibrated weight of a bending mask without board planes (before '
                        'boardless_weight)', 'range': (0.0, 1.0)})
+    boardless_min_vp: float = field(default=0.5, metadata={
+        'description': 'a bending mask without board planes votes only when the confidence '
+                       'of its Manhattan vanishing points (the structure it rests on) is at '
+                       'least this; 0 = always', 'range': (0.0, 1.0)})
     boardless_vs_weak_forest: bool = field(default=True, metadata={
         'description': 'boardless_weight applies also where the forest method found a road '
                        'with a confidence below min_confidence (its road is then kept, with '
@@ -270,6 +276,10 @@ def fuse(forest: SceneUnderstanding | None, bending: SceneUnderstanding | None,
     wf = wf if (pf is not None and wf >= cfg.min_confidence and cv2.countNonZero(pf)) else 0.0
     wb = wb if (pb is not None and cb >= cfg.min_confidence and cv2.countNonZero(pb)) else 0.0
     boards = bending is not None and bool(bending.details.get('board_planes'))
+    if not boards and bending is not None and cfg.boardless_min_vp > 0.0 and (
+            bending.vanishing is None
+            or float(bending.vanishing.confidence) < cfg.boardless_min_vp):
+        wb = 0.0
     if cfg.calibrated:
         # the weight of a method is the path IoU its masks reached at that confidence
         # (FusionConfig.forest_iou, board_iou, boardless_iou; measured: docs/experiments.md)
