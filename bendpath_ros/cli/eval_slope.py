@@ -7,11 +7,13 @@ import json
 import math
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 from bendpath_ros.cli._checkout import python_in_checkout
 from bendpath_ros.cli._json import write_json
 from bendpath_ros.cli.segment import add_pipeline_config_argument
+from bendpath_ros.evaluation.degrade import DEGRADATIONS, degraded_frames
 
 DESCRIPTION = """\
 Score the frame slope (method auto) on slope sets in any of three layouts: gen:SEED[:N]
@@ -67,6 +69,10 @@ def register(subparsers, name: str = 'eval-slope', summary: str = '') -> None:
     p.add_argument('--by-source', action='store_true',
                    help='also a table by the deciding cue (slope_source)')
     p.add_argument('--json', metavar='FILE', help='write the scores and per-frame records')
+    p.add_argument('--degrade', metavar='NAME', choices=sorted(DEGRADATIONS),
+                   help='score copies of the frames degraded by NAME (written to a '
+                        'temporary folder; the baseline reads the same files): '
+                        + ', '.join(DEGRADATIONS))
     add_pipeline_config_argument(p)     # for this release's run, not the baseline's
     p.set_defaults(func=run)
 
@@ -125,12 +131,6 @@ def _by_source(records: list[dict]) -> None:
 def run(args) -> int:
     """Run ``bendpath eval-slope``; return 0 on success, 1 on a bad set."""
     from bendpath_ros.core.advisor import AdvisorConfig
-    from bendpath_ros.evaluation.slope_sets import (
-        evaluate_frames,
-        format_score,
-        open_slope_set,
-        score,
-    )
     min_conf = (AdvisorConfig().min_confidence if args.min_confidence is None
                 else args.min_confidence)
     out = {}
@@ -138,20 +138,44 @@ def run(args) -> int:
           'confident false alarms | dangerous | median \\|error\\| 3-6 / 6-9 / >= 9 |')
     print('|---|---|---|---|---|---|---|---|')
     all_records = []
+    tmp = tempfile.TemporaryDirectory(prefix='bendpath-degrade-') if args.degrade else None
+    try:
+        return _score_sets(args, min_conf, out, all_records, tmp)
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+
+
+def spec_dir(spec: str) -> str:
+    """Return a folder name for a set's degraded copies (one per set)."""
+    return ''.join(c if c.isalnum() else '_' for c in spec)
+
+
+def _score_sets(args, min_conf, out, all_records, tmp) -> int:
+    """Score every set (degraded copies with ``--degrade``), print the tables; 0 or 1."""
+    from bendpath_ros.evaluation.slope_sets import (
+        evaluate_frames,
+        format_score,
+        open_slope_set,
+        score,
+    )
     for spec in args.sets:
         try:
             frames = open_slope_set(spec)
         except ValueError as exc:
             print(f'bendpath eval-slope: {exc}', file=sys.stderr)
             return 1
+        if args.degrade:
+            frames = degraded_frames(frames, args.degrade, Path(tmp.name) / spec_dir(spec))
         records = evaluate_frames(frames, 'auto', args.jobs, config=args.pipeline_config)
         all_records += records
         s = score(records, min_conf)
-        print(format_score(Path(spec).name or spec, s))
+        label = (Path(spec).name or spec) + (f'+{args.degrade}' if args.degrade else '')
+        print(format_score(label, s))
         entry = {'score': s, 'records': records}
         if args.baseline:
             base = score(_baseline_records(frames, Path(args.baseline), args.jobs), min_conf)
-            print(format_score(f'{Path(spec).name or spec}, baseline', base))
+            print(format_score(f'{label}, baseline', base))
             entry['baseline'] = base
         out[spec] = entry
     for spec, entry in out.items():

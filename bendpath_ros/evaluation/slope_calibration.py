@@ -16,7 +16,10 @@ down further (the generator the cues were tuned on).  ``--fit`` writes the coeff
 ``core/slope_cues/_calibration_table.py``; without it the current table is only checked.
 The command prints the reliability table (confidence bin -> fraction right, count) on the
 fitted and on the held-out frames, and ``--records FILE`` keeps the per-frame records
-(JSON) so that a refit does not run the pipeline again.
+(JSON) so that a refit does not run the pipeline again.  ``--degrade blur,noise`` adds
+every frame's copies through those degradations (:mod:`.degrade`), each as a source of
+its own: the probabilities then hold for frames as a field camera gives them, not only for
+clean renderings.
 """
 
 from __future__ import annotations
@@ -24,10 +27,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from bendpath_ros.evaluation.degrade import DEGRADATIONS, degraded_frames, parse_degradations
 from bendpath_ros.evaluation.slope_sets import (
     evaluate_frames,
     open_slope_set,
@@ -132,6 +137,10 @@ def main(argv=None) -> int:
     ap.add_argument('--records', metavar='FILE', help='read / write per-frame records here')
     ap.add_argument('--jobs', type=int, default=1)
     ap.add_argument('--l2', type=float, default=1.0, help='L2 penalty on the weights')
+    ap.add_argument('--degrade', metavar='NAMES', default='',
+                    help='also the copies of every frame degraded by each of these '
+                         '(comma-separated: ' + ', '.join(DEGRADATIONS) + '); each '
+                         'degraded copy of a set is a source of its own, SET+NAME')
     ap.add_argument('--source-weight', nargs='*', default=[], metavar='NAME=W',
                     help='scale the weight of the sources whose name starts with NAME '
                          '(e.g. gen=0.25)')
@@ -143,6 +152,11 @@ def main(argv=None) -> int:
     if args.sets:
         frames = [f for s in args.sets for f in open_slope_set(s)]
         records += evaluate_frames(frames, 'auto', args.jobs)
+        if args.degrade:
+            with tempfile.TemporaryDirectory(prefix='bendpath-degrade-') as tmp:
+                for name in parse_degradations(args.degrade):
+                    copies = degraded_frames(frames, name, Path(tmp) / name)
+                    records += evaluate_frames(copies, 'auto', args.jobs)
         if args.records:
             Path(args.records).write_text(json.dumps(records))
     x, y, source, split = samples(records)
