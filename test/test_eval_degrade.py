@@ -41,6 +41,18 @@ def test_each_degradation_does_what_its_name_says():
     assert lost > 20                                 # quality 15 keeps little fine detail
 
 
+def test_roll_turns_a_vertical_edge_and_zoom_only_scales_it():
+    h, w = STEP.shape[:2]
+    for name, tilt in (('roll', 6.0), ('zoom', 0.0)):
+        grey = degrade(STEP, name)[:, :, 0].astype(float)
+        rows = np.arange(10, h - 10)
+        edge_x = np.array([np.argmax(grey[r] > 130) for r in rows], float)
+        # the edge x(y) leans by tan(tilt): a counter-clockwise roll moves its top left
+        slope = np.polyfit(rows, edge_x, 1)[0]
+        assert abs(slope - np.tan(np.radians(tilt))) < 0.03, (name, slope)
+        assert (grey > 0).all()                    # no empty corner
+
+
 def test_unknown_names_and_images_are_refused():
     assert parse_degradations(' blur,noise ') == ('blur', 'noise')
     with pytest.raises(ValueError, match='unknown degradation fog'):

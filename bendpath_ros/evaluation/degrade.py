@@ -1,4 +1,4 @@
-"""What a field camera does to a frame: motion blur, compression, noise, exposure.
+"""What a field camera does to a frame: motion blur, compression, noise, exposure, roll.
 
 Slope sets (:mod:`.slope_sets`) are rendered or recorded under good conditions; a robot's
 camera also gives frames blurred by a bumpy ride, compressed by its driver, noisy at dusk,
@@ -53,9 +53,34 @@ def _bright(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return np.clip(image * 1.8 + 30.0, 0, 255).astype(np.uint8)
 
 
+def _rolled(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Roll the camera by 6 degrees (counter-clockwise), zoomed so that no corner is empty.
+
+    A robot on uneven ground rolls; the zoom (1.13 at 4:3) also narrows the view, so
+    ``zoom`` is the control that separates the two.
+    """
+    return _rotate_zoom(image, 6.0)
+
+
+def _zoomed(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Zoom by the factor of ``roll`` without rolling (its control)."""
+    return _rotate_zoom(image, 6.0, rotate=False)
+
+
+def _rotate_zoom(image: np.ndarray, degrees: float, rotate: bool = True) -> np.ndarray:
+    h, w = image.shape[:2]
+    a = np.radians(abs(degrees))
+    scale = np.cos(a) + max(h / w, w / h) * np.sin(a)      # the rotated frame fills the image
+    m = cv2.getRotationMatrix2D(((w - 1) / 2.0, (h - 1) / 2.0), degrees if rotate else 0.0,
+                                scale)
+    return cv2.warpAffine(image, m, (w, h), flags=cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_REPLICATE)
+
+
 #: Name -> function ``(uint8 image, rng) -> uint8 image`` of the same shape.
 DEGRADATIONS: dict[str, Callable[[np.ndarray, np.random.Generator], np.ndarray]] = {
     'blur': _motion_blur, 'noise': _noise, 'jpeg': _jpeg, 'dark': _dark, 'bright': _bright,
+    'roll': _rolled, 'zoom': _zoomed,
 }
 
 
