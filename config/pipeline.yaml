@@ -587,6 +587,17 @@ forest:
     open_px: 7
     # closing kernel of the colour road (px at work size) [1, 63]
     close_px: 7
+roll:
+  # level a frame whose Manhattan vanishing points show the camera rolled by more than min_deg and run the bending method on it again
+  enabled: true
+  # smallest roll that is corrected, deg (a level mount and the vanishing points' own error stay below it) [0.0, 45.0]
+  min_deg: 3.0
+  # a larger roll is taken as a wrong vertical vanishing point and left alone, deg [0.0, 90.0]
+  max_deg: 20.0
+  # the vanishing points must have at least this confidence (half of their full support) [0.0, 1.0]
+  min_vp_confidence: 0.5
+  # VP3's roll and the lean of the near-vertical segments must agree within this, deg (a vertical vanishing point fitted to the wrong segments leans alone) [0.0, 45.0]
+  max_disagreement_deg: 2.0
 fusion:
   # multiplier of the bending confidence in the vote [0.0, 10.0]
   bending_weight: 0.75

@@ -74,6 +74,14 @@ from bendpath_ros.core.reconstruction import (
     manhattan_quad,
     tilt_quad,
 )
+from bendpath_ros.core.roll import (
+    RollConfig,
+    camera_roll_deg,
+    level_rotation,
+    map_back,
+    rotate_image,
+    vertical_lean_deg,
+)
 from bendpath_ros.core.skyline import SkylineConfig, SkylineSlope, skyline_slope
 from bendpath_ros.core.slope import (
     EdgePlane,
@@ -178,6 +186,8 @@ class PipelineConfig:
         'description': 'bending method choices'})
     forest: ForestConfig = field(default_factory=ForestConfig, metadata={
         'description': 'forest road method (seed 001: trunks, contour and evidence lines)'})
+    roll: RollConfig = field(default_factory=RollConfig, metadata={
+        'description': 'bending method: level a rolled frame (core/roll.py)'})
     fusion: FusionConfig = field(default_factory=FusionConfig, metadata={
         'description': 'auto method: confidence-weighted fusion of bending and forest'})
 
@@ -545,6 +555,39 @@ def understand_bending(image: np.ndarray, config: PipelineConfig,
                        segments: np.ndarray | None = None,
                        exclude: np.ndarray | None = None) -> SceneUnderstanding:
     """Run the bending method of the paper (Sec. 3); see :func:`understand`.
+
+    Where the frame's Manhattan vanishing points show the camera rolled
+    (:mod:`bendpath_ros.core.roll`, :attr:`PipelineConfig.roll`), the method runs again on
+    the frame levelled by that roll and its result is mapped back to the camera's frame:
+    the row-based slope stages need image rows across the path.  ``details['roll_deg']``
+    then holds the roll and ``timings_ms['roll']`` the first pass.
+    """
+    first = _bending_frame(image, config, segments, exclude)
+    rcfg = config.roll
+    van = first.vanishing
+    roll = camera_roll_deg(van, first.image_shape) if rcfg.enabled else None
+    if (roll is None or van.confidence < rcfg.min_vp_confidence
+            or not rcfg.min_deg <= abs(roll) <= rcfg.max_deg):
+        return first
+    lean = vertical_lean_deg(first.segments, first.image_shape)
+    if lean is None or abs(lean - roll) > rcfg.max_disagreement_deg:
+        return first
+    t0 = time.perf_counter()
+    level = level_rotation(first.image_shape, roll)
+    levelled_exclude = None if exclude is None else rotate_image(
+        np.asarray(exclude, np.uint8), level, nearest=True).astype(bool)
+    levelled = _bending_frame(rotate_image(image, level), config, None, levelled_exclude)
+    out = map_back(levelled, cv2.invertAffineTransform(level), roll)
+    first_ms = float(sum(first.timings_ms.values()))
+    return replace(out, timings_ms={'roll': first_ms + (time.perf_counter() - t0) * 1e3
+                                    - float(sum(levelled.timings_ms.values())),
+                                    **levelled.timings_ms})
+
+
+def _bending_frame(image: np.ndarray, config: PipelineConfig,
+                   segments: np.ndarray | None = None,
+                   exclude: np.ndarray | None = None) -> SceneUnderstanding:
+    """Run the bending method on the frame as given (:func:`understand_bending`).
 
     ``segments`` are the frame's line segments (Eq. 1) when a caller already detected them
     with ``config.lines`` (the ``auto`` method detects once and shares them with the

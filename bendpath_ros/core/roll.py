@@ -1,0 +1,163 @@
+"""Camera roll: read it from the Manhattan vanishing points, level the frame, map back.
+
+The slope stages that measure the path itself (its width per image row, the rows of its
+transverse boards, the crest tests) read an image row as the ground's cross direction.
+A rolled camera -- a robot on uneven ground -- breaks that: the path's cross direction is
+tilted by the roll and its width per row is a slanted cut.  The Manhattan vanishing
+points (:mod:`bendpath_ros.core.vanishing`, orthogonal by construction) give the roll:
+the vertical vanishing point VP3 lies straight below (or above) the principal point of an
+upright camera, and the horizon through the MVP and VP2 is level; a roll ``r`` turns both
+by ``r``.  Where that roll is clearly beyond what a level mount gives
+(:attr:`RollConfig.min_deg`), :func:`bendpath_ros.core.pipeline.understand_bending` runs
+the bending method again on the frame rotated back by ``r`` about the image centre (the
+principal point the pipeline assumes) and maps its result back to the camera's frame
+(:func:`map_back`): the mask, the segments, the vanishing points and the surface polygons
+by the inverse rotation, the 3D quads by the same rotation about the optical axis.  The
+slope, its motion and its confidence are quantities of the ground and the camera's
+pitch, not of the roll, and stay as the levelled frame gives them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import cv2
+import numpy as np
+
+from bendpath_ros.core.lines import normalize_points
+from bendpath_ros.core.types import SceneUnderstanding, Surface, VanishingPoints
+
+__all__ = ['RollConfig', 'camera_roll_deg', 'vertical_lean_deg', 'level_rotation',
+           'rotate_image', 'map_back']
+
+
+@dataclass(frozen=True)
+class RollConfig:
+    """When the bending method levels a rolled frame."""
+
+    enabled: bool = field(default=True, metadata={
+        'description': 'level a frame whose Manhattan vanishing points show the camera '
+                       'rolled by more than min_deg and run the bending method on it again'})
+    min_deg: float = field(default=3.0, metadata={
+        'description': 'smallest roll that is corrected, deg (a level mount and the '
+                       "vanishing points' own error stay below it)", 'range': (0.0, 45.0)})
+    max_deg: float = field(default=20.0, metadata={
+        'description': 'a larger roll is taken as a wrong vertical vanishing point and '
+                       'left alone, deg', 'range': (0.0, 90.0)})
+    min_vp_confidence: float = field(default=0.5, metadata={
+        'description': 'the vanishing points must have at least this confidence (half of '
+                       'their full support)', 'range': (0.0, 1.0)})
+    max_disagreement_deg: float = field(default=2.0, metadata={
+        'description': "VP3's roll and the lean of the near-vertical segments must agree "
+                       'within this, deg (a vertical vanishing point fitted to the wrong '
+                       'segments leans alone)', 'range': (0.0, 45.0)})
+
+
+def camera_roll_deg(vanishing: VanishingPoints | None, shape: tuple[int, int]) -> float | None:
+    """Return the roll (deg, counter-clockwise in the image as shown) of VP3's direction.
+
+    The direction from the image centre to the vertical vanishing point VP3 (or VP3's own
+    direction when it is at infinity) leans by the roll from the image's vertical; the
+    sign is that of ``cv2.getRotationMatrix2D`` (positive = counter-clockwise).  None
+    without vanishing points.
+    """
+    if vanishing is None:
+        return None
+    h, w = shape
+    v = np.asarray(vanishing.vp3, dtype=np.float64)
+    centre = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+    d = v[:2] if abs(v[2]) < 1e-12 else v[:2] / v[2] - centre
+    if not np.all(np.isfinite(d)) or np.hypot(*d) < 1e-9:
+        return None
+    lean = math.degrees(math.atan2(d[0], d[1]))      # 0 when VP3 lies straight below
+    return (lean + 90.0) % 180.0 - 90.0               # up or down: the same roll
+
+
+def vertical_lean_deg(segments: np.ndarray, shape: tuple[int, int],
+                      max_lean_deg: float = 20.0, min_segments: int = 4,
+                      min_length_frac: float = 0.5) -> float | None:
+    """Return the length-weighted median lean (deg) of the near-vertical segments, or None.
+
+    The sign is that of :func:`camera_roll_deg`.  A second reading of the roll that does
+    not go through the vanishing-point fit: posts, trunks and poles stand vertical, so
+    their segments lean by the roll (plus the perspective of a pitched camera, which
+    cancels between the two sides of the image).
+    At least ``min_segments`` segments within ``max_lean_deg`` of the vertical and
+    ``min_length_frac`` of the image height in total length are needed.
+    """
+    seg = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
+    dx, dy = seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1]
+    length = np.hypot(dx, dy)
+    lean = (np.degrees(np.arctan2(dx, dy)) + 90.0) % 180.0 - 90.0
+    keep = np.abs(lean) < max_lean_deg
+    if keep.sum() < min_segments or length[keep].sum() < min_length_frac * shape[0]:
+        return None
+    order = np.argsort(lean[keep])
+    cum = np.cumsum(length[keep][order])
+    return float(lean[keep][order][np.searchsorted(cum, 0.5 * cum[-1])])
+
+
+def level_rotation(shape: tuple[int, int], roll_deg: float) -> np.ndarray:
+    """Return the 2x3 affine that turns the frame by ``-roll_deg`` about its centre."""
+    h, w = shape
+    return cv2.getRotationMatrix2D(((w - 1) / 2.0, (h - 1) / 2.0), -float(roll_deg), 1.0)
+
+
+def rotate_image(image: np.ndarray, affine: np.ndarray, nearest: bool = False) -> np.ndarray:
+    """Apply ``affine`` to an image (edge pixels repeated) or a label mask (``nearest``, 0)."""
+    h, w = image.shape[:2]
+    if nearest:
+        return cv2.warpAffine(np.ascontiguousarray(image), affine, (w, h),
+                              flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
+                              borderValue=0)
+    return cv2.warpAffine(np.ascontiguousarray(image), affine, (w, h), flags=cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_REPLICATE)
+
+
+def _points(affine: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    xy = np.asarray(xy, dtype=np.float64)
+    return xy @ affine[:, :2].T + affine[:, 2]
+
+
+def _homogeneous(affine: np.ndarray, p: np.ndarray) -> np.ndarray:
+    full = np.vstack([affine, [0.0, 0.0, 1.0]])
+    return normalize_points(np.asarray(p, dtype=np.float64) @ full.T)
+
+
+def _surface(affine: np.ndarray, s: Surface) -> Surface:
+    quad = None
+    if s.quad_3d is not None:
+        quad = np.array(s.quad_3d, dtype=np.float64)
+        quad[:, :2] = quad[:, :2] @ affine[:, :2].T    # the rotation about the optical axis
+    return replace(s, polygon=_points(affine, s.polygon), quad_3d=quad)
+
+
+def map_back(result: SceneUnderstanding, affine: np.ndarray, roll_deg: float
+             ) -> SceneUnderstanding:
+    """Map a result of the levelled frame back to the camera's frame.
+
+    ``affine`` maps levelled pixels to camera pixels.  The mask, segments, vanishing
+    points and surfaces (and the outline's far plane, which the ``auto`` fusion paints)
+    are transformed; the stage drawings of ``details`` that only the overlay reads
+    (outline track, posts, skyline) are dropped rather than drawn rolled;
+    ``details['roll_deg']`` records the roll.
+    """
+    seg = np.asarray(result.segments, dtype=np.float64).reshape(-1, 4)
+    seg = np.hstack([_points(affine, seg[:, :2]), _points(affine, seg[:, 2:])])
+    van = result.vanishing
+    if van is not None:
+        van = replace(van, mvp=_homogeneous(affine, van.mvp), vp2=_homogeneous(affine, van.vp2),
+                      vp3=_homogeneous(affine, van.vp3),
+                      vps=_homogeneous(affine, van.vps).reshape(-1, 3))
+    details = dict(result.details)
+    if details.get('outline_surface') is not None:
+        details['outline_surface'] = _surface(affine, details['outline_surface'])
+    for key in ('outline_slope', 'post_slope', 'skyline_slope', 'slope_candidates'):
+        if key in details:
+            details[key] = None
+    details['roll_deg'] = float(roll_deg)
+    return replace(result, mask=rotate_image(result.mask, affine, nearest=True),
+                   segments=seg, vanishing=van,
+                   surfaces=tuple(_surface(affine, s) for s in result.surfaces),
+                   details=details)

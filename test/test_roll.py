@@ -1,0 +1,109 @@
+"""Camera roll: read from the vanishing points, the frame levelled and the result mapped back.
+
+Known geometry: the generator renders a camera rolled by ``roll_rad`` (positive turns the
+image clockwise), so the roll the pipeline reads must be that angle, counter-clockwise
+positive, and the slope's motion that of the scene.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import cv2
+import numpy as np
+import pytest
+
+from bendpath_ros.core.pipeline import PipelineConfig, understand, understand_bending
+from bendpath_ros.core.roll import (
+    camera_roll_deg,
+    level_rotation,
+    map_back,
+    rotate_image,
+    vertical_lean_deg,
+)
+from bendpath_ros.core.slope import motion_for_slope
+from bendpath_ros.core.synthetic import random_spec, render_scene
+from bendpath_ros.core.types import Label, SceneUnderstanding, Surface, VanishingPoints
+
+SHAPE = (480, 640)
+
+
+def _vps(vp3) -> VanishingPoints:
+    return VanishingPoints(mvp=np.array([320.0, 200.0, 1.0]), vp2=np.array([1.0, 0.0, 0.0]),
+                           vp3=np.asarray(vp3, float), vps=np.eye(3),
+                           segment_vp=np.zeros(0, int), confidence=1.0)
+
+
+@pytest.mark.parametrize('degrees', [-12.0, -3.0, 0.0, 4.0, 9.0])
+def test_the_roll_of_a_turned_vertical_vanishing_point(degrees):
+    # turn an upright camera's VP3 (straight below, at infinity or finite) by `degrees`
+    # with OpenCV's rotation (counter-clockwise positive) about the image centre
+    affine = cv2.getRotationMatrix2D(((SHAPE[1] - 1) / 2, (SHAPE[0] - 1) / 2), degrees, 1.0)
+    at_infinity = np.r_[affine[:, :2] @ [0.0, 1.0], 0.0]
+    finite = np.r_[affine @ [319.5, 239.5 + 3000.0, 1.0], 1.0]
+    for vp3 in (at_infinity, finite, -at_infinity):             # up or down: the same roll
+        assert camera_roll_deg(_vps(vp3), SHAPE) == pytest.approx(degrees, abs=1e-6)
+    assert camera_roll_deg(None, SHAPE) is None
+
+
+def test_the_lean_of_near_vertical_segments():
+    lean = math.radians(5.0)
+    x = np.arange(8) * 60.0 + 40.0
+    # counter-clockwise in the image (y down): the top of a post moves left
+    seg = np.stack([x, np.full(8, 300.0), x - 100 * math.sin(lean),
+                    np.full(8, 300.0 - 100 * math.cos(lean))], 1)
+    horizontal = np.array([[0.0, 400.0, 600.0, 410.0]] * 5)
+    assert vertical_lean_deg(np.vstack([seg, horizontal]), SHAPE) == pytest.approx(5.0, abs=1e-6)
+    assert vertical_lean_deg(seg[:2], SHAPE) is None                 # too few
+    assert vertical_lean_deg(horizontal, SHAPE) is None
+
+
+def test_map_back_undoes_the_levelling():
+    roll = 7.0
+    level = level_rotation(SHAPE, roll)
+    back = cv2.invertAffineTransform(level)
+    poly = np.array([[100.0, 400.0], [500.0, 420.0], [330.0, 250.0]])
+    levelled_poly = poly @ level[:, :2].T + level[:, 2]
+    mask = np.zeros(SHAPE, np.uint8)
+    cv2.fillPoly(mask, [np.round(levelled_poly).astype(np.int32)], int(Label.PATH_FLOOR))
+    quad = np.array([[1.0, 2.0, 10.0], [-1.0, 2.0, 10.0], [-1.0, 2.0, 20.0], [1.0, 2.0, 20.0]])
+    result = SceneUnderstanding(
+        'bending', SHAPE, mask, surfaces=(Surface('floor', Label.PATH_FLOOR, levelled_poly,
+                                                  0.0, quad),),
+        segments=np.hstack([levelled_poly[:2], levelled_poly[1:]]).reshape(-1, 4),
+        vanishing=_vps(np.r_[level[:, :2] @ [0.0, 1.0], 0.0]),
+        details={'outline_slope': object(), 'outline_surface': None})
+    out = map_back(result, back, roll)
+    np.testing.assert_allclose(out.surfaces[0].polygon, poly, atol=1e-9)
+    np.testing.assert_allclose(out.segments.reshape(-1, 2)[[0, 1, 3]], poly, atol=1e-9)
+    assert camera_roll_deg(out.vanishing, SHAPE) == pytest.approx(0.0, abs=1e-6)
+    # the 3D quad turns about the optical axis: depths and the distances in it stay
+    np.testing.assert_allclose(out.surfaces[0].quad_3d[:, 2], quad[:, 2])
+    np.testing.assert_allclose(np.linalg.norm(out.surfaces[0].quad_3d[:, :2], axis=1),
+                               np.linalg.norm(quad[:, :2], axis=1))
+    expected = np.zeros(SHAPE, np.uint8)
+    cv2.fillPoly(expected, [np.round(poly).astype(np.int32)], 1)
+    path = out.mask == Label.PATH_FLOOR
+    assert (path & (expected > 0)).sum() / (path | (expected > 0)).sum() > 0.97
+    assert out.details['outline_slope'] is None and out.details['roll_deg'] == roll
+    assert rotate_image(mask, level, nearest=True).dtype == np.uint8
+
+
+@pytest.mark.parametrize('roll_rad', [0.1, -0.1])
+def test_a_rolled_camera_is_levelled_and_reads_the_scene_slope(roll_rad):
+    spec = replace(random_spec(7009), roll_rad=roll_rad)
+    scene = render_scene(spec)
+    result = understand_bending(scene.image, PipelineConfig())
+    # the generator's positive roll turns the image clockwise: -roll counter-clockwise
+    assert result.details['roll_deg'] == pytest.approx(-math.degrees(roll_rad), abs=1.0)
+    assert result.motion == motion_for_slope(spec.slope_rad) == 'brake'
+    assert result.mask.shape == scene.image.shape[:2]
+    assert 'roll' in result.timings_ms
+
+
+def test_an_upright_camera_is_not_levelled():
+    for seed in (7002, 7009):
+        image = render_scene(replace(random_spec(seed), roll_rad=0.0)).image
+        assert 'roll_deg' not in understand_bending(image, PipelineConfig()).details
+        assert 'roll_deg' not in understand(image, 'auto').details['bending']
