@@ -414,11 +414,8 @@ def _advised_every_slope(received: list[Received], slope_topic: str,
                for m in received if m.topic == slope_topic)
 
 
-def perceive_matched(received: list[Received]) -> dict[str, int]:
-    """Return the matched subscriptions per output of the last ``perceive`` status.
-
-    ``{}`` before any status arrived (or from a ``perceive`` that does not report them).
-    """
+def _last_status(received: list[Received], key: str) -> dict[str, str] | None:
+    """Return the key-value pairs of the newest status on ``/diagnostics`` that has ``key``."""
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.serialization import deserialize_message
     for message in reversed(received):
@@ -426,10 +423,21 @@ def perceive_matched(received: list[Received]) -> dict[str, int]:
             continue
         for status in deserialize_message(message.rawdata, DiagnosticArray).status:
             values = {kv.key: kv.value for kv in status.values}
-            if 'matched_subscribers' in values:
-                pairs = (item.rpartition('=') for item in values['matched_subscribers'].split())
-                return {topic: int(n) for topic, _, n in pairs if n.isdigit()}
-    return {}
+            if key in values:
+                return values
+    return None
+
+
+def perceive_matched(received: list[Received]) -> dict[str, int]:
+    """Return the matched subscriptions per output of the last ``perceive`` status.
+
+    ``{}`` before any status arrived (or from a ``perceive`` that does not report them).
+    """
+    values = _last_status(received, 'matched_subscribers')
+    if values is None:
+        return {}
+    pairs = (item.rpartition('=') for item in values['matched_subscribers'].split())
+    return {topic: int(n) for topic, _, n in pairs if n.isdigit()}
 
 
 def _publishers_matched(received: list[Received], wanted: dict[str, int]) -> bool:
@@ -440,17 +448,11 @@ def _publishers_matched(received: list[Received], wanted: dict[str, int]) -> boo
 
 def perceive_counters(received: list[Received]) -> dict[str, int]:
     """Return the frame counters of the last ``perceive`` status on ``/diagnostics``."""
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.serialization import deserialize_message
-    for message in reversed(received):
-        if message.topic != DIAGNOSTICS_TOPIC:
-            continue
-        for status in deserialize_message(message.rawdata, DiagnosticArray).status:
-            values = {kv.key: kv.value for kv in status.values}
-            if 'frames_received' in values:
-                return {k: int(v) for k, v in values.items()
-                        if k.startswith('frames_') and v.lstrip('-').isdigit()}
-    return {}
+    values = _last_status(received, 'frames_received')
+    if values is None:
+        return {}
+    return {k: int(v) for k, v in values.items()
+            if k.startswith('frames_') and v.lstrip('-').isdigit()}
 
 
 def write_recording(run: LiveRun, path: str | Path) -> Path:
