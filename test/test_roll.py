@@ -16,9 +16,11 @@ import pytest
 
 from bendpath_ros.core.pipeline import PipelineConfig, understand, understand_bending
 from bendpath_ros.core.roll import (
+    RollConfig,
     camera_roll_deg,
     level_rotation,
     map_back,
+    roll_to_correct,
     rotate_image,
     vertical_lean_deg,
 )
@@ -57,6 +59,28 @@ def test_the_lean_of_near_vertical_segments():
     assert vertical_lean_deg(np.vstack([seg, horizontal]), SHAPE) == pytest.approx(5.0, abs=1e-6)
     assert vertical_lean_deg(seg[:2], SHAPE) is None                 # too few
     assert vertical_lean_deg(horizontal, SHAPE) is None
+
+
+def test_a_roll_is_corrected_only_when_both_readings_agree_within_the_bounds():
+    def vps(degrees, confidence=1.0):
+        affine = cv2.getRotationMatrix2D(((SHAPE[1] - 1) / 2, (SHAPE[0] - 1) / 2), degrees, 1.0)
+        return replace(_vps(np.r_[affine[:, :2] @ [0.0, 1.0], 0.0]), confidence=confidence)
+
+    def posts(degrees):
+        lean = math.radians(degrees)
+        x = np.arange(8) * 60.0 + 40.0
+        return np.stack([x, np.full(8, 300.0), x - 100 * math.sin(lean),
+                         np.full(8, 300.0 - 100 * math.cos(lean))], 1)
+
+    assert roll_to_correct(vps(6.0), posts(6.5), SHAPE) == pytest.approx(6.0)
+    assert roll_to_correct(vps(-6.0), posts(-5.0), SHAPE) == pytest.approx(-6.0)
+    assert roll_to_correct(vps(6.0), posts(1.0), SHAPE) is None        # the readings disagree
+    assert roll_to_correct(vps(6.0), posts(6.0)[:2], SHAPE) is None    # too few verticals
+    assert roll_to_correct(vps(2.0), posts(2.0), SHAPE) is None        # a level mount's
+    assert roll_to_correct(vps(30.0), posts(30.0), SHAPE) is None      # beyond max_deg
+    assert roll_to_correct(vps(6.0, 0.3), posts(6.0), SHAPE) is None   # weak vanishing points
+    assert roll_to_correct(vps(6.0), posts(6.0), SHAPE, RollConfig(enabled=False)) is None
+    assert roll_to_correct(None, posts(6.0), SHAPE) is None
 
 
 def test_map_back_undoes_the_levelling():

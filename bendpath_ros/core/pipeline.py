@@ -76,11 +76,10 @@ from bendpath_ros.core.reconstruction import (
 )
 from bendpath_ros.core.roll import (
     RollConfig,
-    camera_roll_deg,
     level_rotation,
     map_back,
+    roll_to_correct,
     rotate_image,
-    vertical_lean_deg,
 )
 from bendpath_ros.core.skyline import SkylineConfig, SkylineSlope, skyline_slope
 from bendpath_ros.core.slope import (
@@ -563,14 +562,8 @@ def understand_bending(image: np.ndarray, config: PipelineConfig,
     then holds the roll and ``timings_ms['roll']`` the first pass.
     """
     first = _bending_frame(image, config, segments, exclude)
-    rcfg = config.roll
-    van = first.vanishing
-    roll = camera_roll_deg(van, first.image_shape) if rcfg.enabled else None
-    if (roll is None or van.confidence < rcfg.min_vp_confidence
-            or not rcfg.min_deg <= abs(roll) <= rcfg.max_deg):
-        return first
-    lean = vertical_lean_deg(first.segments, first.image_shape)
-    if lean is None or abs(lean - roll) > rcfg.max_disagreement_deg:
+    roll = roll_to_correct(first.vanishing, first.segments, first.image_shape, config.roll)
+    if roll is None:
         return first
     t0 = time.perf_counter()
     level = level_rotation(first.image_shape, roll)

@@ -8,7 +8,9 @@ points (:mod:`bendpath_ros.core.vanishing`, orthogonal by construction) give the
 the vertical vanishing point VP3 lies straight below (or above) the principal point of an
 upright camera, and the horizon through the MVP and VP2 is level; a roll ``r`` turns both
 by ``r``.  Where that roll is clearly beyond what a level mount gives
-(:attr:`RollConfig.min_deg`), :func:`bendpath_ros.core.pipeline.understand_bending` runs
+(:attr:`RollConfig.min_deg`) and the near-vertical segments lean by the same angle (a
+second reading, outside the vanishing-point fit: :func:`roll_to_correct`),
+:func:`bendpath_ros.core.pipeline.understand_bending` runs
 the bending method again on the frame rotated back by ``r`` about the image centre (the
 principal point the pipeline assumes) and maps its result back to the camera's frame
 (:func:`map_back`): the mask, the segments, the vanishing points and the surface polygons
@@ -28,8 +30,8 @@ import numpy as np
 from bendpath_ros.core.lines import normalize_points
 from bendpath_ros.core.types import SceneUnderstanding, Surface, VanishingPoints
 
-__all__ = ['RollConfig', 'camera_roll_deg', 'vertical_lean_deg', 'level_rotation',
-           'rotate_image', 'map_back']
+__all__ = ['RollConfig', 'camera_roll_deg', 'vertical_lean_deg', 'roll_to_correct',
+           'level_rotation', 'rotate_image', 'map_back']
 
 
 @dataclass(frozen=True)
@@ -96,6 +98,28 @@ def vertical_lean_deg(segments: np.ndarray, shape: tuple[int, int],
     order = np.argsort(lean[keep])
     cum = np.cumsum(length[keep][order])
     return float(lean[keep][order][np.searchsorted(cum, 0.5 * cum[-1])])
+
+
+def roll_to_correct(vanishing: VanishingPoints | None, segments: np.ndarray,
+                    shape: tuple[int, int], config: RollConfig | None = None) -> float | None:
+    """Return the roll (deg) to level the frame by, or None to leave it as it is.
+
+    VP3's roll (:func:`camera_roll_deg`) from vanishing points of at least
+    :attr:`RollConfig.min_vp_confidence`, between :attr:`RollConfig.min_deg` and
+    :attr:`RollConfig.max_deg`, confirmed by the lean of the near-vertical segments
+    (:func:`vertical_lean_deg`) within :attr:`RollConfig.max_disagreement_deg`: on a level
+    car camera's wide, low frames with few verticals VP3 alone read rolls of 3-12 deg.
+    """
+    cfg = config or RollConfig()
+    if not cfg.enabled or vanishing is None or vanishing.confidence < cfg.min_vp_confidence:
+        return None
+    roll = camera_roll_deg(vanishing, shape)
+    if roll is None or not cfg.min_deg <= abs(roll) <= cfg.max_deg:
+        return None
+    lean = vertical_lean_deg(segments, shape)
+    if lean is None or abs(lean - roll) > cfg.max_disagreement_deg:
+        return None
+    return roll
 
 
 def level_rotation(shape: tuple[int, int], roll_deg: float) -> np.ndarray:
