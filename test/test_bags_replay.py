@@ -20,7 +20,7 @@ from bendpath_ros.bags.truth import read_truth
 from bendpath_ros.bags.writer import BagWriter
 from bendpath_ros.core.advisor import AdvisorConfig
 from bendpath_ros.replay import report
-from bendpath_ros.replay.live import run_live
+from bendpath_ros.replay.live import advise_slopes_received, run_live
 from bendpath_ros.replay.player import message_class
 
 DOMAIN_ID = 61
@@ -63,8 +63,21 @@ def replay(tmp_path_factory):
     return bag, run, records, extras, root
 
 
+def _unrecorded_advice(records, extras) -> set[int]:
+    """Stamps of processed frames whose stamped advice the recording lacks.
+
+    advise answers every slope it receives with one stamped cmd_vel_advice (its own count
+    is checked below); on this loaded 2-core machine the test's recorder, a Python
+    process that also plays and records the images, has lost one such message in
+    transport in about one run of fifteen.
+    """
+    stamps = {r.stamp_ns for r in records}
+    advice = {s for s, _ in extras['headers']['cmd_vel_advice'] if s in stamps}
+    return {r.stamp_ns for r in records if r.processed} - advice
+
+
 def test_nodes_ran_and_shut_down_cleanly(replay):
-    _, run, records, _, _ = replay
+    _, run, records, extras, _ = replay
     assert run.published == FRAMES and run.play_error == ''
     assert run.returncodes == {'perceive': 0, 'advise': 0}
     processed = [r for r in records if r.processed]
@@ -77,7 +90,13 @@ def test_nodes_ran_and_shut_down_cleanly(replay):
     assert counters['frames_processed'] + counters['frames_dropped'] == \
         counters['frames_received']
     assert len(processed) >= FRAMES // 2  # at 6 Hz the node keeps up on 2 shared cores
-    assert all(math.isfinite(r.latency_ms) and r.latency_ms > 0 for r in processed)
+    # advise received every slope perceive published; at most one of its answers was
+    # lost on the way to the recorder, and every frame whose answer arrived has a latency
+    assert advise_slopes_received(run.received) == len(processed)
+    lost = _unrecorded_advice(records, extras)
+    assert len(lost) <= 1, sorted(lost)
+    assert all(math.isfinite(r.latency_ms) and r.latency_ms > 0 for r in processed
+               if r.stamp_ns not in lost)
 
 
 def test_every_output_keeps_the_input_stamp_and_frame_id(replay):
@@ -89,9 +108,11 @@ def test_every_output_keeps_the_input_stamp_and_frame_id(replay):
         assert {s for s, _ in headers[topic]} == processed, topic
         assert len(headers[topic]) == len(processed), topic  # one message per frame
         assert {f for _, f in headers[topic]} == {'camera_optical_frame'}, topic
-    # advice: one stamped cmd_vel_advice per processed frame (timer advice has other stamps)
+    # advice: one stamped cmd_vel_advice per processed frame (timer advice has other
+    # stamps), but for one the recorder may have lost (_unrecorded_advice)
     advice = [s for s, _ in headers['cmd_vel_advice'] if s in stamps]
-    assert sorted(advice) == sorted(processed)
+    assert len(advice) == len(set(advice)) and set(advice) <= processed
+    assert len(processed - set(advice)) <= 1
     assert processed <= stamps
 
 
@@ -111,8 +132,9 @@ def test_advised_motion_matches_the_true_slope_where_it_is_clear(replay):
     Trusted = the published (calibrated) confidence reaches the advisor's
     ``min_confidence``; below it the advisor is in its fail-safe, whose motion is brake.
     """
-    _, _, records, _, _ = replay
-    clear = [r for r in records if r.processed and r.clear]
+    _, _, records, extras, _ = replay
+    lost = _unrecorded_advice(records, extras)
+    clear = [r for r in records if r.processed and r.clear and r.stamp_ns not in lost]
     assert len(clear) >= 8
     cfg = AdvisorConfig()
     floor = cfg.min_confidence
@@ -154,13 +176,16 @@ def test_bag_process_gives_the_live_numbers(replay):
                                          perceive_overrides={'method': METHOD}))
     report.join_offline(offline, summary.csv)
     live = {r.stamp_ns: r for r in records if r.processed}
+    lost = _unrecorded_advice(records, extras)
     assert len(offline) == len(live) > 0
     for r in offline:
         mine = live[r.stamp_ns]
         for name in ('slope', 'confidence', 'raw_slope', 'speed'):
+            if name == 'speed' and r.stamp_ns in lost:
+                continue                 # the live advice of this frame was not recorded
             a, b = getattr(r, name), getattr(mine, name)
             assert (math.isnan(a) and math.isnan(b)) or a == b, (r.index, name, a, b)
-        assert r.motion == mine.motion, r.index
+        assert r.motion == mine.motion or r.stamp_ns in lost, r.index
     from rosbags.rosbag2 import Reader
     with Reader(root / 'offline') as reader:
         masks = [c for c in reader.connections if c.topic == '/bendpath/mask']

@@ -34,3 +34,19 @@ def test_the_newest_status_tells_the_matched_readers_of_each_output():
     assert not _publishers_matched([early], wanted)
     assert _publishers_matched([early, late], wanted)
     assert not _publishers_matched([early, late], {**wanted, 'bendpath/overlay': 1})
+
+
+def test_motions_pair_with_their_advice_even_when_one_message_was_lost():
+    from bendpath_ros.replay.report import _pair_motions
+    ms = 1_000_000
+    # advise publishes motion k, then advice k, about 1 ms later, every 160 ms
+    motions = [(k * 160 * ms, name) for k, name in enumerate(['brake', 'maintain', 'accelerate',
+                                                             'maintain'])]
+    advice = [t + ms for t, _ in motions]
+    assert _pair_motions(motions, advice) == ['brake', 'maintain', 'accelerate', 'maintain']
+    # the recorder lost advice 1: the later ones keep their own motions
+    assert _pair_motions(motions, advice[:1] + advice[2:]) == ['brake', 'accelerate',
+                                                              'maintain']
+    # it lost motion 2: that advice has none within the window, the others theirs
+    assert _pair_motions(motions[:2] + motions[3:], advice) == ['brake', 'maintain', None,
+                                                               'maintain']

@@ -446,6 +446,12 @@ def _publishers_matched(received: list[Received], wanted: dict[str, int]) -> boo
     return bool(got) and all(got.get(t, 0) >= n for t, n in wanted.items())
 
 
+def advise_slopes_received(received: list[Received]) -> int | None:
+    """Return how many slopes ``advise`` had received at its last recorded status."""
+    values = _last_status(received, 'slopes_received')
+    return None if values is None else int(values['slopes_received'])
+
+
 def perceive_counters(received: list[Received]) -> dict[str, int]:
     """Return the frame counters of the last ``perceive`` status on ``/diagnostics``."""
     values = _last_status(received, 'frames_received')

@@ -128,7 +128,7 @@ def join_live(records: list[FrameRecord], run) -> dict:
         else:
             stamp = None
         if topic == 'motion':
-            motions.append(msg.data)
+            motions.append((received.recv_ns, msg.data))
         elif topic == 'cmd_vel_advice':
             advice.append((stamp, received.recv_ns, msg))
         elif stamp in by_stamp:
@@ -143,17 +143,43 @@ def join_live(records: list[FrameRecord], run) -> dict:
             elif topic == 'mask':
                 masks[stamp] = np.frombuffer(msg.data, np.uint8).reshape(
                     msg.height, msg.step)[:, :msg.width]
+    paired = _pair_motions(motions, [recv_ns for _, recv_ns, _ in advice])
     for k, (stamp, recv_ns, msg) in enumerate(advice):
         record = by_stamp.get(stamp)
         if record is None:
             continue  # a timer advice (fail-safe tick), not a frame's
         twist = msg.twist if hasattr(msg, 'twist') else msg
         record.speed = twist.linear.x
-        record.motion = motions[k] if k < len(motions) else None
+        record.motion = paired[k]
         published = run.publish_ns.get(stamp)
         if published is not None:
             record.latency_ms = (recv_ns - published) * 1e-6
     return {'overlays': overlays, 'masks': masks, 'headers': headers}
+
+
+def _pair_motions(motions: list[tuple[int, str]], advice_ns: list[int],
+                  window_ns: int = 50_000_000) -> list[str | None]:
+    """Return the motion of each advice: the k-th motion when the counts agree.
+
+    advise publishes one motion and then one advice per event, so the k-th of each belong
+    together.  Where the recording lost one of them (the counts differ), each advice takes
+    the motion received nearest to it, within ``window_ns``, each motion at most once, so
+    that one lost message does not shift every later pairing.
+    """
+    if len(motions) == len(advice_ns):
+        return [m for _, m in motions]
+    times = np.array([t for t, _ in motions], dtype=np.int64)
+    used = np.zeros(len(motions), bool)
+    out: list[str | None] = []
+    for t in advice_ns:
+        gap = np.where(used, np.iinfo(np.int64).max, np.abs(times - t)) if len(times) else []
+        k = int(np.argmin(gap)) if len(times) else -1
+        if k < 0 or gap[k] > window_ns:
+            out.append(None)
+            continue
+        used[k] = True
+        out.append(motions[k][1])
+    return out
 
 
 def join_offline(records: list[FrameRecord], csv_path) -> None:
