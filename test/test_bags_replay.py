@@ -92,7 +92,7 @@ def test_nodes_ran_and_shut_down_cleanly(replay):
     assert len(processed) >= FRAMES // 2  # at 6 Hz the node keeps up on 2 shared cores
     # advise received every slope perceive published; at most one of its answers was
     # lost on the way to the recorder, and every frame whose answer arrived has a latency
-    assert advise_slopes_received(run.received) == len(processed)
+    assert advise_slopes_received(run.received) == counters['frames_processed']
     lost = _unrecorded_advice(records, extras)
     assert len(lost) <= 1, sorted(lost)
     assert all(math.isfinite(r.latency_ms) and r.latency_ms > 0 for r in processed
