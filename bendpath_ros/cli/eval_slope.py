@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import subprocess
@@ -133,17 +134,13 @@ def run(args) -> int:
     from bendpath_ros.core.advisor import AdvisorConfig
     min_conf = (AdvisorConfig().min_confidence if args.min_confidence is None
                 else args.min_confidence)
-    out = {}
     print('| set | scored | motion right (\\|G\\| > 3) | flat kept flat | answered | '
           'confident false alarms | dangerous | median \\|error\\| 3-6 / 6-9 / >= 9 |')
     print('|---|---|---|---|---|---|---|---|')
-    all_records = []
-    tmp = tempfile.TemporaryDirectory(prefix='bendpath-degrade-') if args.degrade else None
-    try:
-        return _score_sets(args, min_conf, out, all_records, tmp)
-    finally:
-        if tmp is not None:
-            tmp.cleanup()
+    # degraded copies are written to a temporary folder for this run (the baseline reads them)
+    with (tempfile.TemporaryDirectory(prefix='bendpath-degrade-') if args.degrade
+          else contextlib.nullcontext()) as tmp:
+        return _score_sets(args, min_conf, tmp)
 
 
 def spec_dir(spec: str) -> str:
@@ -151,14 +148,16 @@ def spec_dir(spec: str) -> str:
     return ''.join(c if c.isalnum() else '_' for c in spec)
 
 
-def _score_sets(args, min_conf, out, all_records, tmp) -> int:
-    """Score every set (degraded copies with ``--degrade``), print the tables; 0 or 1."""
+def _score_sets(args, min_conf: float, tmp: str | None) -> int:
+    """Score every set (its degraded copies in ``tmp`` with ``--degrade``); 0 or 1."""
     from bendpath_ros.evaluation.slope_sets import (
         evaluate_frames,
         format_score,
         open_slope_set,
         score,
     )
+    out = {}
+    all_records = []
     for spec in args.sets:
         try:
             frames = open_slope_set(spec)
@@ -166,7 +165,7 @@ def _score_sets(args, min_conf, out, all_records, tmp) -> int:
             print(f'bendpath eval-slope: {exc}', file=sys.stderr)
             return 1
         if args.degrade:
-            frames = degraded_frames(frames, args.degrade, Path(tmp.name) / spec_dir(spec))
+            frames = degraded_frames(frames, args.degrade, Path(tmp) / spec_dir(spec))
         records = evaluate_frames(frames, 'auto', args.jobs, config=args.pipeline_config)
         all_records += records
         s = score(records, min_conf)

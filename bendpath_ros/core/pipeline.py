@@ -565,15 +565,18 @@ def understand_bending(image: np.ndarray, config: PipelineConfig,
     roll = roll_to_correct(first.vanishing, first.segments, first.image_shape, config.roll)
     if roll is None:
         return first
-    t0 = time.perf_counter()
+    timer = _Timer()
     level = level_rotation(first.image_shape, roll)
+    levelled_image = rotate_image(image, level)
     levelled_exclude = None if exclude is None else rotate_image(
         np.asarray(exclude, np.uint8), level, nearest=True).astype(bool)
-    levelled = _bending_frame(rotate_image(image, level), config, None, levelled_exclude)
+    timer.lap('rotate')
+    levelled = _bending_frame(levelled_image, config, None, levelled_exclude)
+    timer.lap('levelled')
     out = map_back(levelled, cv2.invertAffineTransform(level), roll)
-    first_ms = float(sum(first.timings_ms.values()))
-    return replace(out, timings_ms={'roll': first_ms + (time.perf_counter() - t0) * 1e3
-                                    - float(sum(levelled.timings_ms.values())),
+    timer.lap('map_back')
+    extra = timer.ms['rotate'] + timer.ms['map_back']   # the levelled pass has its own
+    return replace(out, timings_ms={'roll': float(sum(first.timings_ms.values())) + extra,
                                     **levelled.timings_ms})
 
 

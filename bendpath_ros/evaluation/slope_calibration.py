@@ -18,8 +18,9 @@ The command prints the reliability table (confidence bin -> fraction right, coun
 fitted and on the held-out frames, and ``--records FILE`` keeps the per-frame records
 (JSON) so that a refit does not run the pipeline again.  ``--degrade blur,noise`` adds
 every frame's copies through those degradations (:mod:`.degrade`), each as a source of
-its own: the probabilities then hold for frames as a field camera gives them, not only for
-clean renderings.
+its own, to the records (and so to a fit); the shipped table is fitted on the frames as
+they are (a fit with degraded copies was measured and not kept: docs/experiments.md,
+"Degraded images").
 """
 
 from __future__ import annotations

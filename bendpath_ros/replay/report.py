@@ -169,15 +169,14 @@ def _pair_motions(motions: list[tuple[int, str]], advice_ns: list[int],
     if len(motions) == len(advice_ns):
         return [m for _, m in motions]
     times = np.array([t for t, _ in motions], dtype=np.int64)
-    used = np.zeros(len(motions), bool)
     out: list[str | None] = []
     for t in advice_ns:
-        gap = np.where(used, np.iinfo(np.int64).max, np.abs(times - t)) if len(times) else []
-        k = int(np.argmin(gap)) if len(times) else -1
+        gap = np.abs(times - t)
+        k = int(np.argmin(gap)) if gap.size else -1
         if k < 0 or gap[k] > window_ns:
             out.append(None)
             continue
-        used[k] = True
+        times[k] = np.iinfo(np.int64).max // 2        # each motion pairs at most once
         out.append(motions[k][1])
     return out
 
