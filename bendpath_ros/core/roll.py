@@ -107,8 +107,9 @@ def roll_to_correct(vanishing: VanishingPoints | None, segments: np.ndarray,
     VP3's roll (:func:`camera_roll_deg`) from vanishing points of at least
     :attr:`RollConfig.min_vp_confidence`, between :attr:`RollConfig.min_deg` and
     :attr:`RollConfig.max_deg`, confirmed by the lean of the near-vertical segments
-    (:func:`vertical_lean_deg`) within :attr:`RollConfig.max_disagreement_deg`: on a level
-    car camera's wide, low frames with few verticals VP3 alone read rolls of 3-12 deg.
+    (:func:`vertical_lean_deg`) within :attr:`RollConfig.max_disagreement_deg`: on wide,
+    low frames with few verticals VP3 can lean although the camera does not
+    (docs/experiments.md, "Camera roll").
     """
     cfg = config or RollConfig()
     if not cfg.enabled or vanishing is None or vanishing.confidence < cfg.min_vp_confidence:
