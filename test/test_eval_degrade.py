@@ -39,6 +39,9 @@ def test_each_degradation_does_what_its_name_says():
     texture = np.random.default_rng(3).integers(0, 256, (64, 64, 3), dtype=np.uint8)
     lost = np.abs(degrade(texture, 'jpeg').astype(int) - texture).mean()
     assert lost > 20                                 # quality 15 keeps little fine detail
+    smooth = cv2.GaussianBlur(texture, (0, 0), 3.0)   # camera-like detail, not pixel noise
+    moved = np.abs(degrade(smooth, 'resave').astype(int) - smooth)
+    assert 0 < moved.mean() < 1.5 and moved.max() <= 12   # quality 95: a change no one sees
 
 
 def test_roll_turns_a_vertical_edge_and_zoom_only_scales_it():

@@ -2,7 +2,9 @@
 
 Slope sets (:mod:`.slope_sets`) are rendered or recorded under good conditions; a robot's
 camera also gives frames blurred by a bumpy ride, compressed by its driver, noisy at dusk,
-too dark or too bright.  :func:`degraded_frames` makes such copies of a slope set's
+too dark or too bright.  ``resave`` (JPEG at quality 95 once more) is the control: a
+change of the pixels no one would notice, which shows how much of a set's figures depends on
+the exact pixels of its files.  :func:`degraded_frames` makes such copies of a slope set's
 frames, written as files, so that every consumer reads them the same way: the scorer
 (``bendpath eval-slope --degrade``), the calibration fit
 (``python -m bendpath_ros.evaluation.slope_calibration --degrade``) and a baseline
@@ -43,6 +45,17 @@ def _jpeg(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
 
 
+def _resaved(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Save once more as JPEG at quality 95: a change no one sees (the control of the others).
+
+    A recorder or a driver's compressed stream at high quality moves most pixels by a grey
+    level or two; the figures of a set move with it as far as they depend on the exact
+    pixels the rules were tuned on, so a rule must gain more than this moves.
+    """
+    ok, data = cv2.imencode('.jpg', image, [cv2.IMWRITE_JPEG_QUALITY, 95])
+    return cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+
+
 def _dark(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """Under-expose: 0.35 of the light, plus the noise that comes with it (sigma 4)."""
     return np.clip(image * 0.35 + rng.normal(0.0, 4.0, image.shape), 0, 255).astype(np.uint8)
@@ -80,7 +93,7 @@ def _rotate_zoom(image: np.ndarray, degrees: float, rotate: bool = True) -> np.n
 #: Name -> function ``(uint8 image, rng) -> uint8 image`` of the same shape.
 DEGRADATIONS: dict[str, Callable[[np.ndarray, np.random.Generator], np.ndarray]] = {
     'blur': _motion_blur, 'noise': _noise, 'jpeg': _jpeg, 'dark': _dark, 'bright': _bright,
-    'roll': _rolled, 'zoom': _zoomed,
+    'roll': _rolled, 'zoom': _zoomed, 'resave': _resaved,
 }
 
 
