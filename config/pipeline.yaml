@@ -211,6 +211,8 @@ slope:
   width_min_support_px: 250.0
   # crest: without far support, a near plane whose farthest board is wider than this fraction of the image width ends at a crest (hidden down-slope) [0.0, 1.0]
   crest_min_width_frac: 0.08
+  # board widths: a far plane's width line may decide a brake or accelerate (off: the stage says level, after the Eq. 30 rise check, or crest, or nothing)
+  board_width_slopes: false
   # board widths: convert the far horizon row to G with the focal prior focal_frac * max(H, W) instead of the vanishing-point focal estimate (measured: smaller errors; the estimate is noisy)
   width_focal_prior: true
   # crest check: the rows probed for the path's continuation, as fractions (lo, hi) of the way from the near plane's vanishing row down to its farthest board

@@ -14,6 +14,7 @@ from bendpath_ros.core.fence_posts import (
 )
 from bendpath_ros.core.pipeline import PipelineConfig, slope_source, understand
 from bendpath_ros.core.render import overlay
+from bendpath_ros.core.slope import SlopeConfig
 from bendpath_ros.core.synthetic import CameraParams, SceneSpec, random_spec, render_scene
 
 POST_H, CAM_H, Z0 = 1.1, 1.25, 12.0
@@ -180,10 +181,15 @@ def test_level_posts_overrule_a_board_width_slope():
     flat = post_height_slope(_posts(cam, 0.0), _horizon_row(cam), cam.focal_px, cam.cy)
     up = post_height_slope(_posts(cam, 6.0), _horizon_row(cam), cam.focal_px, cam.cy)
     assert posts_say_level(flat, dead_band_rad=db) and not posts_say_level(up, dead_band_rad=db)
-    # random_spec(13116): flat, the board widths read +15.6 deg; the posts keep it level
+    # random_spec(13116): flat, the board widths read +15.6 deg where their slopes may
+    # decide (slope.board_width_slopes); the posts keep it level
     scene = render_scene(random_spec(13116))
-    res = understand(scene.image, 'bending', PipelineConfig())
+    boards = SlopeConfig(board_width_slopes=True)
+    res = understand(scene.image, 'bending', PipelineConfig(slope=boards))
     assert scene.slope_rad == 0.0 and res.motion == 'maintain'
     assert res.details['posts_level'] and slope_source(res) == 'fence posts level'
-    off = understand(scene.image, 'bending', PipelineConfig(posts=PostConfig(enabled=False)))
+    off = understand(scene.image, 'bending',
+                     PipelineConfig(slope=boards, posts=PostConfig(enabled=False)))
     assert off.motion == 'accelerate'
+    # by default the board widths' slope is no verdict: no accelerate on this level path
+    assert understand(scene.image, 'bending', PipelineConfig()).motion != 'accelerate'

@@ -199,3 +199,20 @@ def test_a_grey_frame_and_its_three_channel_copy_get_the_same_answer(seed):
     assert a.slope_rad == b.slope_rad and a.motion == b.motion
     assert a.slope_confidence == pytest.approx(b.slope_confidence)
     assert np.array_equal(a.mask, b.mask)
+
+
+def test_a_far_board_width_slope_is_no_verdict_unless_allowed():
+    from bendpath_ros.core.pipeline import _board_slope_allowed
+    board_level = v('board_width', 'level', 0.0, 'board width far', support=300.0)
+    board_crest = v('board_width', 'crest', -4.0, 'board width crest', support=300.0)
+    off = SlopeConfig()
+    dropped = _board_slope_allowed(BOARD_DOWN, off)
+    assert not dropped.speaks and dropped.slope_rad is None and dropped.cue == 'board_width'
+    # the stage still speaks of a level path and of a crest
+    assert _board_slope_allowed(board_level, off) is board_level
+    assert _board_slope_allowed(board_crest, off) is board_crest
+    # with the slopes allowed, the far line decides as before
+    assert _board_slope_allowed(BOARD_DOWN, SlopeConfig(board_width_slopes=True)) is BOARD_DOWN
+    # and no slope is left to choose where the board widths were the only cue
+    assert arbitrate({'board_width': dropped}, 1.0, DB, ANY).slope_rad is None
+    assert arbitrate({'board_width': BOARD_DOWN}, 1.0, DB, ANY).motion == 'brake'

@@ -100,6 +100,7 @@ from bendpath_ros.core.slope import (
 )
 from bendpath_ros.core.slope_cues.arbitrate import DecisionConfig, arbitrate, choose_verdict
 from bendpath_ros.core.slope_cues.verdict import (
+    SlopeVerdict,
     board_width_verdict,
     level_without_rise,
     outline_verdict,
@@ -550,6 +551,21 @@ def _rise_checked(verdicts: dict, image: np.ndarray, near: EdgePlane, scfg: Slop
     return {**verdicts, **{c: level_without_rise(verdicts[c], above, scfg) for c in up}}
 
 
+def _board_slope_allowed(verdict: SlopeVerdict, scfg: SlopeConfig) -> SlopeVerdict:
+    """Return the board-width verdict, or no verdict in place of its slope unless allowed.
+
+    A far plane's width line decides a brake / accelerate only with
+    :attr:`~bendpath_ros.core.slope.SlopeConfig.board_width_slopes`: its slopes were
+    wrong on most of the independent renderer's frames they decided (docs/experiments.md,
+    "Board-width slopes off"), so by default the stage speaks only of a level path (a rise
+    that Eq. 30 refutes) and of a crest.
+    """
+    if scfg.board_width_slopes or verdict.kind != 'slope':
+        return verdict
+    return replace(verdict, kind='none', slope_rad=None, source='none',
+                   reason='a far board-width slope is not evidence (slope.board_width_slopes)')
+
+
 def understand_bending(image: np.ndarray, config: PipelineConfig,
                        segments: np.ndarray | None = None,
                        exclude: np.ndarray | None = None) -> SceneUnderstanding:
@@ -738,6 +754,7 @@ def _bending_frame(image: np.ndarray, config: PipelineConfig,
                                         image=image)
         verdicts['board_width'] = board_width_verdict(board_width, cfg.slope)
         verdicts = _rise_checked(verdicts, image, planes[0], cfg.slope)
+        verdicts['board_width'] = _board_slope_allowed(verdicts['board_width'], cfg.slope)
     posts, level = None, False
     chosen = choose_verdict(verdicts)
     board_slope = chosen.cue == 'board_width' and chosen.kind == 'slope'

@@ -249,6 +249,10 @@ class SlopeConfig:
                        'wider than this fraction of the image width ends at a crest '
                        '(hidden down-slope)',
         'range': (0.0, 1.0)})
+    board_width_slopes: bool = field(default=False, metadata={
+        'description': "board widths: a far plane's width line may decide a brake or "
+                       'accelerate (off: the stage says level, after the Eq. 30 rise '
+                       'check, or crest, or nothing)'})
     width_focal_prior: bool = field(default=True, metadata={
         'description': 'board widths: convert the far horizon row to G with the focal '
                        'prior focal_frac * max(H, W) instead of the vanishing-point focal '
