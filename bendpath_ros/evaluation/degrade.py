@@ -48,9 +48,9 @@ def _jpeg(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 def _resaved(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """Save once more as JPEG at quality 95: a change no one sees (the control of the others).
 
-    A recorder or a driver's compressed stream at high quality moves most pixels by a grey
-    level or two; the figures of a set move with it as far as they depend on the exact
-    pixels the rules were tuned on, so a rule must gain more than this moves.
+    A recorder or a driver's compressed stream at high quality moves some pixel values by
+    a grey level or a few; the figures of a set move with it as far as they depend on the
+    exact pixels the rules were tuned on, so a rule must gain more than this moves.
     """
     ok, data = cv2.imencode('.jpg', image, [cv2.IMWRITE_JPEG_QUALITY, 95])
     return cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
