@@ -205,7 +205,6 @@ def _run_play(args) -> int:
         rclpy.try_shutdown()
 
 
-
 def _run_process(args) -> int:
     """Run perception and the advisor over a bag offline (no DDS, deterministic).
 

@@ -143,7 +143,7 @@ def run(args) -> int:
         return _score_sets(args, min_conf, tmp)
 
 
-def spec_dir(spec: str) -> str:
+def _spec_dir(spec: str) -> str:
     """Return a folder name for a set's degraded copies (one per set)."""
     return ''.join(c if c.isalnum() else '_' for c in spec)
 
@@ -165,7 +165,7 @@ def _score_sets(args, min_conf: float, tmp: str | None) -> int:
             print(f'bendpath eval-slope: {exc}', file=sys.stderr)
             return 1
         if args.degrade:
-            frames = degraded_frames(frames, args.degrade, Path(tmp) / spec_dir(spec))
+            frames = degraded_frames(frames, args.degrade, Path(tmp) / _spec_dir(spec))
         records = evaluate_frames(frames, 'auto', args.jobs, config=args.pipeline_config)
         all_records += records
         s = score(records, min_conf)

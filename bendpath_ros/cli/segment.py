@@ -51,7 +51,6 @@ def register(subparsers, name: str = 'segment', summary: str = '') -> None:
     p.set_defaults(func=run)
 
 
-
 def add_pipeline_config_argument(p: argparse.ArgumentParser) -> None:
     """Add ``--pipeline-config YAML`` (perceive's pipeline file) to a subcommand's parser."""
     p.add_argument('--pipeline-config', type=pipeline_file, default=None, metavar='YAML',

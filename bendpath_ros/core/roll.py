@@ -22,11 +22,12 @@ pitch, not of the roll, and stay as the levelled frame gives them.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
 
+from bendpath_ros.core._config import param
 from bendpath_ros.core.lines import normalize_points
 from bendpath_ros.core.types import SceneUnderstanding, Surface, VanishingPoints
 
@@ -38,22 +39,19 @@ __all__ = ['RollConfig', 'camera_roll_deg', 'vertical_lean_deg', 'roll_to_correc
 class RollConfig:
     """When the bending method levels a rolled frame."""
 
-    enabled: bool = field(default=True, metadata={
-        'description': 'level a frame whose Manhattan vanishing points show the camera '
-                       'rolled by more than min_deg and run the bending method on it again'})
-    min_deg: float = field(default=3.0, metadata={
-        'description': 'smallest roll that is corrected, deg (a level mount and the '
-                       "vanishing points' own error stay below it)", 'range': (0.0, 45.0)})
-    max_deg: float = field(default=20.0, metadata={
-        'description': 'a larger roll is taken as a wrong vertical vanishing point and '
-                       'left alone, deg', 'range': (0.0, 90.0)})
-    min_vp_confidence: float = field(default=0.5, metadata={
-        'description': 'the vanishing points must have at least this confidence (half of '
-                       'their full support)', 'range': (0.0, 1.0)})
-    max_disagreement_deg: float = field(default=2.0, metadata={
-        'description': "VP3's roll and the lean of the near-vertical segments must agree "
-                       'within this, deg (a vertical vanishing point fitted to the wrong '
-                       'segments leans alone)', 'range': (0.0, 45.0)})
+    enabled: bool = param(True, 'level a frame whose Manhattan vanishing points show the '
+                          'camera rolled by more than min_deg and run the bending method on '
+                          'it again')
+    min_deg: float = param(3.0, 'smallest roll that is corrected, deg (a level mount and the '
+                           "vanishing points' own error stay below it)", 0.0, 45.0)
+    max_deg: float = param(20.0, 'a larger roll is taken as a wrong vertical vanishing point '
+                           'and left alone, deg', 0.0, 90.0)
+    min_vp_confidence: float = param(0.5, 'the vanishing points must have at least this '
+                                     'confidence (half of their full support)', 0.0, 1.0)
+    max_disagreement_deg: float = param(2.0, "VP3's roll and the lean of the near-vertical "
+                                        'segments must agree within this, deg (a vertical '
+                                        'vanishing point fitted to the wrong segments leans '
+                                        'alone)', 0.0, 45.0)
 
 
 def camera_roll_deg(vanishing: VanishingPoints | None, shape: tuple[int, int]) -> float | None:
