@@ -185,6 +185,7 @@ def test_timeout_brakes_and_slopes_recover(advisory):
     level, message, values = advisory.status(
         lambda lvl, m, v: 'no slope for' in m, 'timeout in diagnostics')
     assert level == 1 and values['fail_safe'] == 'true'
+    assert values['slope_publishers'] == '1'  # the probe's, matched by the subscription
     advisory.probe.spin_until(lambda: speed(advisory.advice[-1]) <= 0.2 + 1e-9, 20,
                               'braking to safe_speed', advisory.node)
     braking = [speed(m) for m in advisory.advice[n:]]

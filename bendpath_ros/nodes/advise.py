@@ -90,7 +90,8 @@ class AdviseNode(Node):
         self._advice_pub = self.create_publisher(self._twist_type, 'cmd_vel_advice', 10)
         self._motion_pub = self.create_publisher(String, 'bendpath/motion', 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Vector3Stamped, 'bendpath/slope', self._on_slope, 10)
+        self._slope_sub = self.create_subscription(Vector3Stamped, 'bendpath/slope',
+                                                   self._on_slope, 10)
         if cfg.mode == 'filter':
             self.create_subscription(self._twist_type, 'cmd_vel', self._on_cmd_vel, 10)
         self._tick_timer = self.create_timer(1.0 / cfg.tick_rate, self._on_tick)
@@ -174,6 +175,9 @@ class AdviseNode(Node):
             'speed': f'{advice.speed:.3f}', 'accel': f'{advice.accel:.3f}',
             'slope_rad': f'{advice.slope_rad:.4f}', 'confidence': f'{advice.confidence:.3f}',
             'slopes_received': str(slopes),
+            # publishers the slope subscription itself has matched (can lag behind the
+            # graph's view: a slope sent before the match is not received)
+            'slope_publishers': str(self._slope_sub.get_publisher_count()),
             'last_slope_age_s': f'{age:.2f}' if slopes else 'inf',
             'fail_safe': str(not advice.healthy).lower(), 'reason': advice.reason,
         }

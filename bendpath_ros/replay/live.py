@@ -9,7 +9,9 @@ Sequence of :func:`run_live`:
    by an executor thread (see :class:`_Participant` for why two);
 3. wait for the graph, never a fixed sleep: the recorder has matched every output
    topic's publisher, ``advise`` subscribes ``bendpath/slope`` and the player's image
-   publisher has matched ``perceive``; then wait until ``advise`` has settled in its
+   publisher has matched ``perceive``; each of perceive's output publishers and advise's
+   slope subscription report (in their status) that they have matched their peers
+   themselves; then wait until ``advise`` has settled in its
    start-up fail-safe (no slope for longer than its timeout: it publishes braking advice
    until the speed stops changing).  A robot's advisor has been up for a while when the
    camera starts; waiting for that state, instead of racing discovery, makes the advice
@@ -269,6 +271,13 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
                 f'perceive did not match its readers within {match_timeout_s:.0f} s '
                 f'(wanted {wanted}, last reported '
                 f'{perceive_matched(recorder.snapshot())})\n{nodes["perceive"].log_tail()}')
+        # The same from advise's side: its slope subscription has matched perceive's
+        # publisher (a reader that has not matched a writer drops what it sends).
+        if not wait_for(lambda: (check_nodes() or True) and (advise_slope_publishers(
+                recorder.snapshot()) or 0) >= 1, timeout=match_timeout_s, period=0.1):
+            raise LiveRunError(
+                f'advise did not match the slope publisher within {match_timeout_s:.0f} s'
+                f'\n{nodes["advise"].log_tail()}')
         advice_topic = node.resolve_topic_name('cmd_vel_advice')
         if advice_topic in recorder.types:
             say('waiting for advise to settle in its start-up fail-safe ...')
@@ -316,12 +325,14 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
             # next status, 1 Hz by default, catches up), every per-frame output of the
             # counted frames has arrived (a reliable sample held back by a
             # retransmission, e.g. a large mask, can arrive late), and so has the advice
-            # on every slope (one more hop: the last frame's comes last)
+            # on every slope (one more hop: the last frame's comes last), and advise's
+            # newest status has counted every slope (it reports once a second)
             received = recorder.snapshot()
             done = perceive_counters(received).get('frames_processed')
             return done is not None and all(
                 sum(m.topic == t for m in received) == done for t in frame_topics) \
-                and _advised_every_slope(received, slope_topic, advice_topic)
+                and _advised_every_slope(received, slope_topic, advice_topic) \
+                and advise_slopes_received(received) == done
         wait_for(all_outputs_in, timeout=10.0, period=0.1)
         run.received = recorder.snapshot()
         run.types = dict(recorder.types)
@@ -450,6 +461,15 @@ def advise_slopes_received(received: list[Received]) -> int | None:
     """Return how many slopes ``advise`` had received at its last recorded status."""
     values = _last_status(received, 'slopes_received')
     return None if values is None else int(values['slopes_received'])
+
+
+def advise_slope_publishers(received: list[Received]) -> int | None:
+    """Return the slope publishers ``advise``'s subscription had matched at its last status.
+
+    None before any status arrived (or from an ``advise`` that does not report it).
+    """
+    values = _last_status(received, 'slope_publishers')
+    return None if values is None else int(values['slope_publishers'])
 
 
 def perceive_counters(received: list[Received]) -> dict[str, int]:
