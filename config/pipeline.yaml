@@ -589,6 +589,12 @@ forest:
     open_px: 7
     # closing kernel of the colour road (px at work size) [1, 63]
     close_px: 7
+    # a colour road whose mean width over spill_rows is more than this share of the frame's width has spilled over the ground beside the path (a path seen from on it narrows towards the horizon): it is grown again at the tighter spill_thresholds (1 disables) [0.0, 1.0]
+    spill_width: 0.5
+    # band of rows of the spill test, as fractions from the horizon (0) to the bottom of the visible ground (1)
+    spill_rows: [0.1, 0.35]
+    # tighter squared Mahalanobis thresholds tried in turn on a spilled road (each half the one before); the first road that does not spill is kept, else the road at threshold
+    spill_thresholds: [2.0, 1.0]
 roll:
   # level a frame whose Manhattan vanishing points show the camera rolled by more than min_deg and run the bending method on it again
   enabled: true

@@ -154,10 +154,15 @@ class AppearanceModel:
         """Squared Mahalanobis distance of every pixel to the model, (H, W) float32."""
         return _mahalanobis(feat.chroma, self.mean, self.inv_cov)
 
-    def accepts(self, feat: Features, d2: np.ndarray | None = None) -> np.ndarray:
-        """Pixels like the seed, (H, W) bool: within the threshold and not much greener."""
+    def accepts(self, feat: Features, d2: np.ndarray | None = None,
+                threshold: float | None = None) -> np.ndarray:
+        """Pixels like the seed, (H, W) bool: within the threshold, not much greener.
+
+        ``threshold`` replaces the config's squared-distance threshold (a tighter growth
+        of the same model).
+        """
         d2 = self.distance(feat) if d2 is None else d2
-        ok = d2 < self.config.threshold
+        ok = d2 < (self.config.threshold if threshold is None else threshold)
         if self.config.max_green_excess < 1.0:
             ok &= feat.green < self.green + self.config.max_green_excess
         return ok

@@ -85,6 +85,19 @@ class ColourConfig(AppearanceConfig):
     close_px: int = field(default=7, metadata={
         'description': 'closing kernel of the colour road (px at work size)',
         'range': (1, 63)})
+    spill_width: float = field(default=0.5, metadata={
+        'description': 'a colour road whose mean width over spill_rows is more than this '
+                       "share of the frame's width has spilled over the ground beside the "
+                       'path (a path seen from on it narrows towards the horizon): it is '
+                       'grown again at the tighter spill_thresholds (1 disables)',
+        'range': (0.0, 1.0)})
+    spill_rows: tuple[float, float] = field(default=(0.1, 0.35), metadata={
+        'description': 'band of rows of the spill test, as fractions from the horizon (0) '
+                       'to the bottom of the visible ground (1)'})
+    spill_thresholds: tuple[float, ...] = field(default=(2.0, 1.0), metadata={
+        'description': 'tighter squared Mahalanobis thresholds tried in turn on a spilled '
+                       'road (each half the one before); the first road that does not '
+                       'spill is kept, else the road at threshold'})
 
     def __post_init__(self) -> None:
         if self.seed_source not in ('geometry', 'box'):
@@ -222,10 +235,73 @@ def _fill_holes(mask: np.ndarray) -> np.ndarray:
     return (mask.astype(bool) | hole[lab]).astype(np.uint8)
 
 
+def _grow(accepted: np.ndarray, seed: np.ndarray, allowed: np.ndarray | None,
+          cfg: ColourConfig) -> np.ndarray:
+    """Return the road grown from the accepted pixels, (H, W) bool.
+
+    Opened, cut to the connected components holding the seed, closed (holes filled when
+    configured), inside ``allowed``.
+    """
+    m = accepted.astype(np.uint8)
+    if allowed is not None:
+        m &= allowed.astype(np.uint8)
+    o = int(cfg.open_px)
+    if o > 1:
+        m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((o, o), np.uint8))
+    n, lab = cv2.connectedComponents(m)
+    counts = np.bincount(lab[seed], minlength=n)
+    counts[0] = 0
+    keep = counts > cfg.min_seed_share * seed.sum()
+    m = keep[lab].astype(np.uint8)
+    c = int(cfg.close_px)
+    if c > 1:
+        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((c, c), np.uint8))
+    if cfg.fill_holes:
+        m = _fill_holes(m)
+    if allowed is not None:
+        m &= allowed.astype(np.uint8)
+    return m.astype(bool)
+
+
+def _spilled(road: np.ndarray, allowed: np.ndarray | None, cfg: ColourConfig) -> bool:
+    """Tell whether the road is too wide just below the horizon to be a path seen from on it.
+
+    A straight path's width on a row grows linearly with the row's distance below the
+    horizon, from 0 at its vanishing point.  Over ``cfg.spill_rows`` (fractions of the
+    ground rows: the horizon is the first row ``allowed`` holds, the bottom the last row
+    on which ``allowed`` covers half the width, above a static region) its mean width is
+    then about 0.22 of its width at the bottom; a mean above ``cfg.spill_width`` of the
+    frame's width means a path more than twice as wide as the frame's bottom -- the road
+    model accepted the meadow or brush beside the path (which a tighter threshold on the
+    same model may leave out), or the path fills the view (which a tighter threshold keeps).
+    """
+    h, w = road.shape
+    if allowed is None:
+        top, bottom = 0, h
+    else:
+        rows = np.flatnonzero(allowed.any(axis=1))
+        seen = np.flatnonzero(2 * np.count_nonzero(allowed, axis=1) >= w)
+        if not len(rows) or not len(seen):
+            return False
+        top, bottom = int(rows[0]), int(seen[-1]) + 1
+    lo, hi = cfg.spill_rows
+    a, b = int(top + lo * (bottom - top)), int(top + hi * (bottom - top))
+    if b <= a:
+        return False
+    return float(np.count_nonzero(road[a:b]) / ((b - a) * w)) > cfg.spill_width
+
+
 def colour_road(image: np.ndarray, seed: np.ndarray, allowed: np.ndarray | None = None,
                 config: ColourConfig | None = None, feat: Features | None = None
                 ) -> ColourRoad:
     """Grow the road from ``seed`` by appearance consistency.
+
+    The pixels the seed's model accepts, opened, cut to the connected components that hold
+    the seed and closed.  A road that has spilled over the ground beside the path
+    (:func:`_spilled`: too wide just below the horizon for a path seen from on it) is grown
+    again from the same model at ``config.spill_thresholds`` in turn, and the first road
+    that does not spill replaces it: a meadow or brush of nearly the path's colour lies
+    further from the model than the path does.
 
     Parameters
     ----------
@@ -251,25 +327,15 @@ def colour_road(image: np.ndarray, seed: np.ndarray, allowed: np.ndarray | None 
     if model is None:
         return empty
     d2 = model.distance(feat)
-    m = model.accepts(feat, d2).astype(np.uint8)
-    if allowed is not None:
-        m &= allowed.astype(np.uint8)
-    o = int(cfg.open_px)
-    if o > 1:
-        m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((o, o), np.uint8))
-    n, lab = cv2.connectedComponents(m)
-    counts = np.bincount(lab[seed], minlength=n)
-    counts[0] = 0
-    keep = counts > cfg.min_seed_share * seed.sum()
-    m = keep[lab].astype(np.uint8)
-    c = int(cfg.close_px)
-    if c > 1:
-        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((c, c), np.uint8))
-    if cfg.fill_holes:
-        m = _fill_holes(m)
-    if allowed is not None:
-        m &= allowed.astype(np.uint8)
-    road = m.astype(bool)
+    road = _grow(model.accepts(feat, d2), seed, allowed, cfg)
+    if cfg.spill_width < 1.0 and _spilled(road, allowed, cfg):
+        for threshold in cfg.spill_thresholds:
+            if threshold >= cfg.threshold:
+                continue
+            tighter = _grow(model.accepts(feat, d2, threshold), seed, allowed, cfg)
+            if tighter.any() and not _spilled(tighter, allowed, cfg):
+                road = tighter
+                break
     outside = ~road if allowed is None else (allowed & ~road)
     return ColourRoad(road, d2, model.consistency, model.separation(d2, outside),
                       model=model, green=feat.green)
