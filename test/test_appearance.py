@@ -209,3 +209,24 @@ def test_the_model_works_in_lab_too_for_the_other_colour_checks():
     assert ok[left].mean() > 0.9 and ok[~left].mean() < 0.05
     with pytest.raises(ValueError):
         features(img, space='hsv')
+
+
+def test_the_lab_gaussian_measures_distance_in_its_own_deviations():
+    """Check the Gaussian's distance on samples of known spread.
+
+    Deviation 6 per channel around a colour, noise floor 4 (grey levels squared): a pixel
+    2 * sqrt(36 + 4) away along one channel is at squared distance 4.
+    """
+    from bendpath_ros.core.appearance import gaussian, mahalanobis_map
+    rng = np.random.default_rng(0)
+    mean = np.array([120.0, 130.0, 90.0])
+    samples = (mean + rng.normal(0.0, 6.0, (20000, 3))).astype(np.float32)
+    mu, inv, log_det = gaussian(samples, floor_var=4.0)
+    assert np.allclose(mu, mean, atol=0.3)
+    assert log_det == pytest.approx(3 * np.log(40.0), abs=0.1)
+    step = 2.0 * np.sqrt(40.0)
+    pixels = np.array([[mean, mean + [step, 0, 0], mean - [0, 0, step]]], np.float32)
+    d2 = mahalanobis_map(pixels, mu, inv)
+    assert d2.shape == (1, 3)
+    assert d2[0, 0] == pytest.approx(0.0, abs=0.05)
+    assert d2[0, 1] == pytest.approx(4.0, rel=0.05) and d2[0, 2] == pytest.approx(4.0, rel=0.05)

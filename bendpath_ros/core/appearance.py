@@ -19,9 +19,9 @@ the horizon and the frame's bottom (:func:`geometric_seed`).  A static region ov
 stream (a hood, a bumper, a lens mark) is *detected* (:class:`StaticRegion`) and left
 out of the seed, never assumed.
 
-API (the forest road uses all of it; the slope and path-outline colour checks could
-replace their own models by :func:`fit` on their near-path pixels and
-:meth:`AppearanceModel.distance`):
+API (the forest road uses all of it; the path outline its Lab Gaussians, :func:`gaussian`
+and :func:`mahalanobis_map`; the slope stage's colour checks still use mean colours of
+their own):
 
 - :func:`features` -- (H, W, 2) log-chromaticity and (H, W) greenness of a BGR image;
 - :func:`fit` -- an :class:`AppearanceModel` from features and a seed mask (None when the
@@ -30,6 +30,8 @@ replace their own models by :func:`fit` on their near-path pixels and
   Mahalanobis distance / the pixels like the seed;
 - :meth:`AppearanceModel.separation` -- the share of a region the model rejects (how
   much the path differs from its surroundings: ~0 for a single-colour scene);
+- :func:`gaussian` / :func:`mahalanobis_map` -- a Gaussian of colour samples with a
+  noise floor and the squared distance of every pixel to it (three channels);
 - :func:`geometric_seed` -- the seed from a near-path polygon and the horizon row;
 - :class:`StaticRegion` -- pixels that do not change over a stream.
 """
@@ -45,7 +47,8 @@ from bendpath_ros.core._config import param
 from bendpath_ros.core.lines import prepare_bgr
 
 __all__ = ['AppearanceConfig', 'AppearanceModel', 'Features', 'features', 'fit', 'StaticConfig',
-           'log_chromaticity', 'excess_green', 'geometric_seed', 'StaticRegion']
+           'log_chromaticity', 'excess_green', 'geometric_seed', 'StaticRegion', 'gaussian',
+           'mahalanobis_map']
 
 
 @dataclass(frozen=True)
@@ -180,6 +183,33 @@ def _mahalanobis(feat: np.ndarray, mu: np.ndarray, inv: np.ndarray) -> np.ndarra
                 ).astype(np.float32)
     d = feat - np.asarray(mu, np.float32)
     return np.einsum('...i,ij,...j->...', d, inv.astype(np.float32), d).astype(np.float32)
+
+
+def gaussian(samples: np.ndarray, floor_var: float = 4.0, cap: int = 4000
+             ) -> tuple[np.ndarray, np.ndarray, float]:
+    """Fit a Gaussian to (N, K) colour samples: ``(mean, inverse covariance, log det)``.
+
+    The path outline's path and ground models (Lab, grey levels).  At most ``cap``
+    samples, evenly strided, are used (the cost stays bounded for any region);
+    ``floor_var`` is added to the covariance's diagonal (a noise floor: a region of one
+    flat colour still gives a finite distance).
+    """
+    x = samples[::max(1, samples.shape[0] // cap)]
+    mu = x.mean(axis=0)
+    cov = np.cov(x.T) + np.eye(x.shape[1]) * floor_var
+    return mu, np.linalg.inv(cov), float(np.log(np.linalg.det(cov)))
+
+
+def mahalanobis_map(feat: np.ndarray, mu: np.ndarray, inv: np.ndarray) -> np.ndarray:
+    """Squared Mahalanobis distance of every pixel of ``(H, W, 3)`` float32 features.
+
+    Computed by whitening (a Cholesky factor of ``inv`` applied with ``cv2.transform``),
+    the fast form for three channels; ``(H, W)`` float32.
+    """
+    a = np.linalg.cholesky(inv).T.astype(np.float32)           # a^T a = inv
+    m = np.hstack([a, (-a @ mu.astype(np.float32))[:, None]]).astype(np.float32)
+    z = cv2.transform(feat, m)
+    return cv2.transform(cv2.multiply(z, z), np.ones((1, 3), np.float32))
 
 
 def fit(feat: Features | None, seed: np.ndarray, config: AppearanceConfig | None = None

@@ -84,6 +84,7 @@ import numpy as np
 
 from bendpath_ros.core._config import param
 from bendpath_ros.core._fit import robust_grid_lsq
+from bendpath_ros.core.appearance import gaussian, mahalanobis_map
 from bendpath_ros.core.lines import prepare_bgr
 from bendpath_ros.core.slope import (
     DominantSlope,
@@ -288,21 +289,6 @@ class OutlineSlope:
     scale: float = 1.0      # track and profile rows / columns = image coordinates x scale
 
 
-def _gaussian(x: np.ndarray, cap: int = 4000) -> tuple[np.ndarray, np.ndarray, float]:
-    x = x[::max(1, x.shape[0] // cap)]
-    mu = x.mean(axis=0)
-    cov = np.cov(x.T) + np.eye(x.shape[1]) * 4.0
-    return mu, np.linalg.inv(cov), float(np.log(np.linalg.det(cov)))
-
-
-def _mahalanobis2(feat: np.ndarray, mu: np.ndarray, inv: np.ndarray) -> np.ndarray:
-    """Squared Mahalanobis distance of ``(H, W, 3)`` float32 features, via a whitening."""
-    a = np.linalg.cholesky(inv).T.astype(np.float32)           # a^T a = inv
-    m = np.hstack([a, (-a @ mu.astype(np.float32))[:, None]]).astype(np.float32)
-    z = cv2.transform(feat, m)
-    return cv2.transform(cv2.multiply(z, z), np.ones((1, 3), np.float32))
-
-
 def path_score(image: np.ndarray, near: EdgePlane, config: OutlineConfig | None = None
                ) -> np.ndarray | None:
     """Log-likelihood ratio path / ground per pixel, ``(H, W)`` float32, or None.
@@ -342,10 +328,10 @@ def path_score(image: np.ndarray, near: EdgePlane, config: OutlineConfig | None 
     p_samples, g_samples = band[inner], band[outer]
     if len(p_samples) < 20 or len(g_samples) < 20:
         return None
-    mp, ip, lp = _gaussian(p_samples)
-    mg, ig, lg = _gaussian(g_samples)
-    d_path = _mahalanobis2(lab, mp, ip)
-    score = 0.5 * ((_mahalanobis2(lab, mg, ig) + lg) - (d_path + lp))
+    mp, ip, lp = gaussian(p_samples)
+    mg, ig, lg = gaussian(g_samples)
+    d_path = mahalanobis_map(lab, mp, ip)
+    score = 0.5 * ((mahalanobis_map(lab, mg, ig) + lg) - (d_path + lp))
     score = np.clip(score, -_SCORE_CLIP, _SCORE_CLIP)
     score[d_path > cfg.gate_d2] = -_SCORE_CLIP
     score = score.astype(np.float32)
@@ -1266,8 +1252,8 @@ def _seed_distance(image: np.ndarray, cfg: OutlineConfig,
         box = box[~excluded[_seed_box(h, w, y_lo, bottom)]]
         if len(box) < 8:
             return None
-    mu, inv, _ = _gaussian(box.reshape(-1, 3))
-    d2 = _mahalanobis2(lab, mu, inv)
+    mu, inv, _ = gaussian(box.reshape(-1, 3))
+    d2 = mahalanobis_map(lab, mu, inv)
     if excluded is not None:
         d2[excluded] = np.inf
     return _SeedDistance(d2, bottom, excluded)
