@@ -45,12 +45,21 @@ def test_a_file_sets_nested_fields_and_keeps_the_rest(tmp_path):
     ('lines:\n  max_side: 320.5\n', 'lines.max_side: 320.5 is a float, expected an integer'),
     ('- 1\n', 'not a pipeline file (top level is not a map)'),
     ('lines: [1\n', 'not a YAML file'),
-], ids=['unknown', 'type', 'range', 'float for int', 'list', 'yaml'])
+    ('forest:\n  colour:\n    seed_rows: [0.5]\n',
+     'forest.colour.seed_rows: expected 2 values, got 1'),
+], ids=['unknown', 'type', 'range', 'float for int', 'list', 'yaml', 'tuple length'])
 def test_a_bad_file_names_the_file_and_the_field(tmp_path, text, reason):
     path = write(tmp_path, text)
     with pytest.raises(PipelineFileError) as info:
         load_pipeline_config(path)
     assert str(info.value).startswith(f'{path}: ') and reason in str(info.value), info.value
+
+
+def test_a_list_of_any_length_sets_a_variable_length_field(tmp_path):
+    for values in ([1.5], [3.0, 2.0, 1.0]):
+        config = load_pipeline_config(write(
+            tmp_path, f'forest:\n  colour:\n    spill_thresholds: {values}\n'))
+        assert config.forest.colour.spill_thresholds == tuple(values)
 
 
 def test_a_missing_file_is_refused(tmp_path):

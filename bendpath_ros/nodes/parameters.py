@@ -107,9 +107,18 @@ def _like(current: tuple, new: Any) -> tuple:
     """Return ``new`` as a tuple whose elements have the types of ``current``'s elements."""
     new = tuple(new)
     if len(new) != len(current):
-        return new  # the dataclass validation reports the wrong length
+        return new  # rebuild() reports the wrong length of a fixed-length tuple
     return tuple(type(c)(v) if isinstance(c, (int, float)) and not isinstance(c, bool)
                  else v for c, v in zip(current, new, strict=True))
+
+
+def _fixed_length(f: dataclasses.Field) -> bool:
+    """Tell whether a tuple field has a fixed number of elements.
+
+    ``tuple[float, float]`` has, ``tuple[float, ...]`` has not; the annotation may be a
+    string (postponed evaluation).
+    """
+    return '...' not in (f.type if isinstance(f.type, str) else repr(f.type))
 
 
 #: Parameters every rclpy node takes besides its own (never reported as unknown).
@@ -157,6 +166,8 @@ def rebuild(config: Any, values: Mapping[str, Any], prefix: str = '') -> Any:
             new = values[name]
             if isinstance(current, tuple):
                 new = _like(current, new)
+                if _fixed_length(f) and len(new) != len(current):
+                    raise ValueError(f'{name}: expected {len(current)} values, got {len(new)}')
             elif isinstance(current, float) and isinstance(new, int) \
                     and not isinstance(new, bool):
                 new = float(new)
