@@ -47,7 +47,10 @@ def test_a_file_sets_nested_fields_and_keeps_the_rest(tmp_path):
     ('lines: [1\n', 'not a YAML file'),
     ('forest:\n  colour:\n    seed_rows: [0.5]\n',
      'forest.colour.seed_rows: expected 2 values, got 1'),
-], ids=['unknown', 'type', 'range', 'float for int', 'list', 'yaml', 'tuple length'])
+    ('forest:\n  colour:\n    spill_rows: [0.4, 0.2]\n',
+     'spill_rows must be (lo, hi) with 0 <= lo < hi <= 1, got (0.4, 0.2)'),
+], ids=['unknown', 'type', 'range', 'float for int', 'list', 'yaml', 'tuple length',
+        'band order'])
 def test_a_bad_file_names_the_file_and_the_field(tmp_path, text, reason):
     path = write(tmp_path, text)
     with pytest.raises(PipelineFileError) as info:

@@ -103,6 +103,10 @@ class ColourConfig(AppearanceConfig):
         if self.seed_source not in ('geometry', 'box'):
             raise ValueError(f"seed_source must be 'geometry' or 'box', not "
                              f'{self.seed_source!r}')
+        for name in ('seed_rows', 'reseed_rows', 'spill_rows'):
+            band = getattr(self, name)
+            if len(band) != 2 or not 0.0 <= band[0] < band[1] <= 1.0:
+                raise ValueError(f'{name} must be (lo, hi) with 0 <= lo < hi <= 1, got {band}')
 
 
 @dataclass(frozen=True)
