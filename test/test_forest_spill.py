@@ -85,3 +85,20 @@ def test_a_path_up_to_twice_the_frames_width_at_the_bottom_is_no_spill():
     # verges being far from it in colour, found the same)
     low = dataclasses.replace(cfg, spill_width=0.3)
     assert iou(colour_road(img, seed, allowed, low).mask, road) > 0.9
+
+
+def test_the_spill_rows_are_measured_on_the_ground_above_a_hood():
+    """Tell the meadow from the track with a static region over the bottom quarter.
+
+    The region (a hood, left out of ``allowed``) moves the bottom of the visible ground up.
+    """
+    img, road, allowed, seed = scene(MEADOW_BGR, 0.5)
+    hood = np.zeros_like(allowed)
+    hood[int(0.75 * H):] = True
+    seen = allowed & ~hood
+    seed = np.zeros_like(seed)
+    seed[int(0.75 * H) - 25:int(0.75 * H) - 5, W // 2 - 10:W // 2 + 10] = True
+    assert colour_road(img, seed, seen, OFF).mask[seen].mean() > 0.9
+    found = colour_road(img, seed, seen, ColourConfig()).mask
+    assert iou(found, road & seen) > 0.85
+    assert not (found & hood).any()
