@@ -20,7 +20,7 @@ from bendpath_ros.bags.truth import read_truth
 from bendpath_ros.bags.writer import BagWriter
 from bendpath_ros.core.advisor import AdvisorConfig
 from bendpath_ros.replay import report
-from bendpath_ros.replay.live import advise_slopes_received, run_live
+from bendpath_ros.replay.live import advise_count, run_live
 from bendpath_ros.replay.player import message_class
 
 DOMAIN_ID = 61
@@ -92,7 +92,7 @@ def test_nodes_ran_and_shut_down_cleanly(replay):
     assert len(processed) >= FRAMES // 2  # at 6 Hz the node keeps up on 2 shared cores
     # advise received every slope perceive published; at most one of its answers was
     # lost on the way to the recorder, and every frame whose answer arrived has a latency
-    assert advise_slopes_received(run.received) == counters['frames_processed']
+    assert advise_count(run.received, 'slopes_received') == counters['frames_processed']
     lost = _unrecorded_advice(records, extras)
     assert len(lost) <= 1, sorted(lost)
     assert all(math.isfinite(r.latency_ms) and r.latency_ms > 0 for r in processed

@@ -38,7 +38,7 @@ their own):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -55,22 +55,17 @@ __all__ = ['AppearanceConfig', 'AppearanceModel', 'Features', 'features', 'fit',
 class AppearanceConfig:
     """Parameters of the appearance model."""
 
-    threshold: float = field(default=4.0, metadata={
-        'description': 'squared Mahalanobis distance of a pixel like the seed',
-        'range': (0.1, 100.0)})
-    min_sigma: float = field(default=0.08, metadata={
-        'description': 'noise floor of the log-chromaticity model (added to the covariance '
-                       'as min_sigma**2 * I); JPEG and sensor noise set it, not the path',
-        'range': (1e-4, 1.0)})
-    blur: int = field(default=5, metadata={
-        'description': 'Gaussian blur kernel before the features (odd, px)', 'range': (1, 31)})
-    refit: bool = field(default=True, metadata={
-        'description': 're-fit the model once on the seed pixels within the threshold'})
-    max_green_excess: float = field(default=0.03, metadata={
-        'description': 'accepted pixels may be at most this much greener (excess_green) '
-                       'than the seed median (>= 1 disables)', 'range': (0.0, 1.0)})
-    min_seed_px: int = field(default=8, metadata={
-        'description': 'fewest seed pixels to fit a model', 'range': (2, 10 ** 6)})
+    threshold: float = param(4.0, 'squared Mahalanobis distance of a pixel like the seed',
+                                  0.1, 100.0)
+    min_sigma: float = param(0.08, 'noise floor of the log-chromaticity model (added to the '
+                                   'covariance as min_sigma**2 * I); JPEG and sensor noise set '
+                                   'it, not the path', 1e-4, 1.0)
+    blur: int = param(5, 'Gaussian blur kernel before the features (odd, px)', 1, 31)
+    refit: bool = param(True, 're-fit the model once on the seed pixels within the threshold')
+    max_green_excess: float = param(0.03, 'accepted pixels may be at most this much greener '
+                                          '(excess_green) than the seed median (>= 1 disables)',
+                                          0.0, 1.0)
+    min_seed_px: int = param(8, 'fewest seed pixels to fit a model', 2, 10 ** 6)
 
 
 #: log(v + 1) of every uint8 value, so log-chromaticity is three table look-ups.

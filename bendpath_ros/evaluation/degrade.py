@@ -39,10 +39,15 @@ def _noise(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return np.clip(image + rng.normal(0.0, 12.0, image.shape), 0, 255).astype(np.uint8)
 
 
+def _jpeg_at(image: np.ndarray, quality: int) -> np.ndarray:
+    """Encode as JPEG at ``quality`` and decode again."""
+    ok, data = cv2.imencode('.jpg', image, [cv2.IMWRITE_JPEG_QUALITY, quality])
+    return cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+
+
 def _jpeg(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """Compress to JPEG at quality 15 (a starved compressed stream)."""
-    ok, data = cv2.imencode('.jpg', image, [cv2.IMWRITE_JPEG_QUALITY, 15])
-    return cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    return _jpeg_at(image, 15)
 
 
 def _resaved(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -52,8 +57,7 @@ def _resaved(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     a grey level or a few; the figures of a set move with it as far as they depend on the
     exact pixels the rules were tuned on, so a rule must gain more than this moves.
     """
-    ok, data = cv2.imencode('.jpg', image, [cv2.IMWRITE_JPEG_QUALITY, 95])
-    return cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    return _jpeg_at(image, 95)
 
 
 def _dark(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:

@@ -273,8 +273,10 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
                 f'{perceive_matched(recorder.snapshot())})\n{nodes["perceive"].log_tail()}')
         # The same from advise's side: its slope subscription has matched perceive's
         # publisher (a reader that has not matched a writer drops what it sends).
-        if not wait_for(lambda: (check_nodes() or True) and (advise_slope_publishers(
-                recorder.snapshot()) or 0) >= 1, timeout=match_timeout_s, period=0.1):
+        def advise_matched() -> bool:
+            check_nodes()
+            return (advise_count(recorder.snapshot(), 'slope_publishers') or 0) >= 1
+        if not wait_for(advise_matched, timeout=match_timeout_s, period=0.1):
             raise LiveRunError(
                 f'advise did not match the slope publisher within {match_timeout_s:.0f} s'
                 f'\n{nodes["advise"].log_tail()}')
@@ -332,7 +334,7 @@ def run_live(bag_path: str | Path, work_dir: str | Path, domain_id: int, *,
             return done is not None and all(
                 sum(m.topic == t for m in received) == done for t in frame_topics) \
                 and _advised_every_slope(received, slope_topic, advice_topic) \
-                and advise_slopes_received(received) == done
+                and advise_count(received, 'slopes_received') == done
         wait_for(all_outputs_in, timeout=10.0, period=0.1)
         run.received = recorder.snapshot()
         run.types = dict(recorder.types)
@@ -457,19 +459,14 @@ def _publishers_matched(received: list[Received], wanted: dict[str, int]) -> boo
     return bool(got) and all(got.get(t, 0) >= n for t, n in wanted.items())
 
 
-def advise_slopes_received(received: list[Received]) -> int | None:
-    """Return how many slopes ``advise`` had received at its last recorded status."""
-    values = _last_status(received, 'slopes_received')
-    return None if values is None else int(values['slopes_received'])
+def advise_count(received: list[Received], key: str) -> int | None:
+    """Return a count of ``advise``'s last recorded status (None before any has it).
 
-
-def advise_slope_publishers(received: list[Received]) -> int | None:
-    """Return the slope publishers ``advise``'s subscription had matched at its last status.
-
-    None before any status arrived (or from an ``advise`` that does not report it).
+    ``key``: ``'slopes_received'`` (slopes it has taken in) or ``'slope_publishers'``
+    (publishers its slope subscription itself has matched).
     """
-    values = _last_status(received, 'slope_publishers')
-    return None if values is None else int(values['slope_publishers'])
+    values = _last_status(received, key)
+    return None if values is None else int(values[key])
 
 
 def perceive_counters(received: list[Received]) -> dict[str, int]:

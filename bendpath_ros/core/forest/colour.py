@@ -11,11 +11,12 @@ geometric_seed` of the contour wedge (``ColourConfig.seed_source='geometry'``, s
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
+from bendpath_ros.core._config import param
 from bendpath_ros.core.appearance import (
     AppearanceConfig,
     AppearanceModel,
@@ -34,70 +35,62 @@ __all__ = ['ColourConfig', 'ColourRoad', 'colour_road', 'seed_mask', 'choose_see
 class ColourConfig(AppearanceConfig):
     """Parameters of the colour road: appearance model (inherited), seed and growth."""
 
-    seed_source: str = field(default='geometry', metadata={
-        'description': "where the road model is seeded: 'geometry' (the contour wedge in a "
-                       "band of rows below the horizon) or 'box' (the fixed seed_box)"})
-    seed_rows: tuple[float, float] = field(default=(0.5, 1.0), metadata={
-        'description': "seed_source 'geometry': band of rows as fractions from the horizon "
-                       '(0) to the bottom row (1)'})
-    seed_core: float = field(default=0.25, metadata={
-        'description': "seed_source 'geometry': width of the seed window as a share of the "
-                       'wedge on each row', 'range': (0.01, 1.0)})
-    seed_candidates: int = field(default=5, metadata={
-        'description': "seed_source 'geometry': window positions across the wedge; the "
-                       'least green (plus centre_penalty per unit of offset) seeds',
-        'range': (1, 64)})
-    seed_reach: float = field(default=0.15, metadata={
-        'description': "seed_source 'geometry': largest offset of a candidate window from "
-                       "the wedge's centre (share of the wedge's width on the row)",
-        'range': (0.0, 0.5)})
-    reseed_widest: float = field(default=0.7, metadata={
-        'description': "seed_source 'geometry': when the colour road is widest nearer the "
-                       'horizon than this share of the rows from the horizon (0) to the '
-                       'bottom (1) -- a path seen from a camera on it is widest near the '
-                       'camera -- seed again on reseed_rows and keep the road that is '
-                       'widest nearer the camera (0 = never)', 'range': (0.0, 1.0)})
-    reseed_rows: tuple[float, float] = field(default=(0.75, 1.0), metadata={
-        'description': "seed_source 'geometry': band of rows of the second seed (fractions "
-                       'from the horizon to the bottom row, as seed_rows)'})
-    seed_box: tuple[float, float, float, float] = field(default=(0.38, 0.62, 0.62, 0.80),
-                                                         metadata={
-        'description': 'seed region (x0, x1, y0, y1) as fractions of width / height; above '
-                       'the bottom rows, where vehicle hoods are'})
-    seed_search: int = field(default=1, metadata={
-        'description': 'candidate seed boxes across the seed rows (1 = the fixed box)',
-        'range': (1, 64)})
-    seed_span: tuple[float, float] = field(default=(0.2, 0.8), metadata={
-        'description': 'first and last centre of the candidate seed boxes (fraction of W)'})
-    centre_penalty: float = field(default=0.05, metadata={
-        'description': 'greenness penalty per unit of |x - 0.5| (fraction of width) of a '
-                       'candidate seed box: prefers the box ahead of the vehicle',
-        'range': (0.0, 10.0)})
-    min_seed_share: float = field(default=0.02, metadata={
-        'description': 'a component is road when it holds this share of the seed pixels',
-        'range': (0.0, 1.0)})
-    fill_holes: bool = field(default=False, metadata={
-        'description': 'fill holes of the colour road not connected to the image border'})
-    open_px: int = field(default=7, metadata={
-        'description': 'opening kernel before the connected components (px at work '
-                       'size): cuts thin bridges from the road into the verge',
-        'range': (1, 63)})
-    close_px: int = field(default=7, metadata={
-        'description': 'closing kernel of the colour road (px at work size)',
-        'range': (1, 63)})
-    spill_width: float = field(default=0.5, metadata={
-        'description': 'a colour road whose mean width over spill_rows is more than this '
-                       "share of the frame's width has spilled over the ground beside the "
-                       'path (a path seen from on it narrows towards the horizon): it is '
-                       'grown again at the tighter spill_thresholds (1 disables)',
-        'range': (0.0, 1.0)})
-    spill_rows: tuple[float, float] = field(default=(0.1, 0.35), metadata={
-        'description': 'band of rows of the spill test, as fractions from the horizon (0) '
-                       'to the bottom of the visible ground (1)'})
-    spill_thresholds: tuple[float, ...] = field(default=(2.0, 1.0), metadata={
-        'description': 'tighter squared Mahalanobis thresholds tried in turn on a spilled '
-                       'road (each half the one before); the first road that does not '
-                       'spill is kept, else the road at threshold'})
+    seed_source: str = param('geometry', "where the road model is seeded: 'geometry' (the contour"
+                                         " wedge in a band of rows below the horizon) or 'box' "
+                                         '(the fixed seed_box)')
+    seed_rows: tuple[float, float] = param(
+        (0.5, 1.0),
+        "seed_source 'geometry': band of rows as fractions from the horizon (0) to the bottom row"
+        ' (1)')
+    seed_core: float = param(0.25, "seed_source 'geometry': width of the seed window as a share "
+                                   'of the wedge on each row', 0.01, 1.0)
+    seed_candidates: int = param(5, "seed_source 'geometry': window positions across the wedge; "
+                                    'the least green (plus centre_penalty per unit of offset) '
+                                    'seeds', 1, 64)
+    seed_reach: float = param(0.15, "seed_source 'geometry': largest offset of a candidate window"
+                                    " from the wedge's centre (share of the wedge's width on the "
+                                    'row)', 0.0, 0.5)
+    reseed_widest: float = param(0.7, "seed_source 'geometry': when the colour road is widest "
+                                      'nearer the horizon than this share of the rows from the '
+                                      'horizon (0) to the bottom (1) -- a path seen from a camera'
+                                      ' on it is widest near the camera -- seed again on '
+                                      'reseed_rows and keep the road that is widest nearer the '
+                                      'camera (0 = never)', 0.0, 1.0)
+    reseed_rows: tuple[float, float] = param(
+        (0.75, 1.0),
+        "seed_source 'geometry': band of rows of the second seed (fractions from the horizon to "
+        'the bottom row, as seed_rows)')
+    seed_box: tuple[float, float, float, float] = param(
+        (0.38, 0.62, 0.62, 0.80),
+        'seed region (x0, x1, y0, y1) as fractions of width / height; above the bottom rows, '
+        'where vehicle hoods are')
+    seed_search: int = param(1, 'candidate seed boxes across the seed rows (1 = the fixed box)',
+                                1, 64)
+    seed_span: tuple[float, float] = param(
+        (0.2, 0.8), 'first and last centre of the candidate seed boxes (fraction of W)')
+    centre_penalty: float = param(0.05, 'greenness penalty per unit of |x - 0.5| (fraction of '
+                                        'width) of a candidate seed box: prefers the box ahead of'
+                                        ' the vehicle', 0.0, 10.0)
+    min_seed_share: float = param(0.02, 'a component is road when it holds this share of the seed'
+                                        ' pixels', 0.0, 1.0)
+    fill_holes: bool = param(False, 'fill holes of the colour road not connected to the image '
+                                    'border')
+    open_px: int = param(7, 'opening kernel before the connected components (px at work size): '
+                            'cuts thin bridges from the road into the verge', 1, 63)
+    close_px: int = param(7, 'closing kernel of the colour road (px at work size)', 1, 63)
+    spill_width: float = param(0.5, 'a colour road whose mean width over spill_rows is more than '
+                                    "this share of the frame's width has spilled over the ground "
+                                    'beside the path (a path seen from on it narrows towards the '
+                                    'horizon): it is grown again at the tighter spill_thresholds '
+                                    '(1 disables)', 0.0, 1.0)
+    spill_rows: tuple[float, float] = param(
+        (0.1, 0.35),
+        'band of rows of the spill test, as fractions from the horizon (0) to the bottom of the '
+        'visible ground (1)')
+    spill_thresholds: tuple[float, ...] = param(
+        (2.0, 1.0),
+        'tighter squared Mahalanobis thresholds tried in turn on a spilled road (each half the '
+        'one before); the first road that does not spill is kept, else the road at threshold')
 
     def __post_init__(self) -> None:
         if self.seed_source not in ('geometry', 'box'):
@@ -267,32 +260,41 @@ def _grow(accepted: np.ndarray, seed: np.ndarray, allowed: np.ndarray | None,
     return m.astype(bool)
 
 
-def _spilled(road: np.ndarray, allowed: np.ndarray | None, cfg: ColourConfig) -> bool:
-    """Tell whether the road is too wide just below the horizon to be a path seen from on it.
+def _spill_rows(allowed: np.ndarray | None, shape: tuple[int, int],
+                cfg: ColourConfig) -> tuple[int, int] | None:
+    """Return the rows ``[a, b)`` of the spill test, or None when there are none.
 
-    A straight path's width on a row grows linearly with the row's distance below the
-    horizon, from 0 at its vanishing point.  Over ``cfg.spill_rows`` (fractions of the
-    ground rows: the horizon is the first row ``allowed`` holds, the bottom the last row
-    on which ``allowed`` covers half the width, above a static region) its mean width is
-    then about 0.22 of its width at the bottom; a mean above ``cfg.spill_width`` of the
-    frame's width means a path more than twice as wide as the frame's bottom -- the road
-    model accepted the meadow or brush beside the path (which a tighter threshold on the
-    same model may leave out), or the path fills the view (which a tighter threshold keeps).
+    ``cfg.spill_rows`` are fractions of the ground rows: the horizon is the first row
+    ``allowed`` holds, the bottom the last row on which ``allowed`` covers half the width
+    (above a static region); the whole frame without ``allowed``.
     """
-    h, w = road.shape
+    h, w = shape
     if allowed is None:
         top, bottom = 0, h
     else:
         rows = np.flatnonzero(allowed.any(axis=1))
         seen = np.flatnonzero(2 * np.count_nonzero(allowed, axis=1) >= w)
         if not len(rows) or not len(seen):
-            return False
+            return None
         top, bottom = int(rows[0]), int(seen[-1]) + 1
     lo, hi = cfg.spill_rows
     a, b = int(top + lo * (bottom - top)), int(top + hi * (bottom - top))
-    if b <= a:
-        return False
-    return float(np.count_nonzero(road[a:b]) / ((b - a) * w)) > cfg.spill_width
+    return (a, b) if b > a else None
+
+
+def _spilled(road: np.ndarray, rows: tuple[int, int], cfg: ColourConfig) -> bool:
+    """Tell whether the road is too wide just below the horizon to be a path seen from on it.
+
+    A straight path's width on a row grows linearly with the row's distance below the
+    horizon, from 0 at its vanishing point.  Over the ``rows`` of :func:`_spill_rows`
+    (``cfg.spill_rows`` of the ground) its mean width is then about 0.22 of its width at
+    the bottom; a mean above ``cfg.spill_width`` of the frame's width means a path more
+    than twice as wide as the frame's bottom -- the road model accepted the meadow or
+    brush beside the path (which a tighter threshold on the same model may leave out), or
+    the path fills the view (which a tighter threshold keeps).
+    """
+    a, b = rows
+    return float(np.count_nonzero(road[a:b]) / ((b - a) * road.shape[1])) > cfg.spill_width
 
 
 def colour_road(image: np.ndarray, seed: np.ndarray, allowed: np.ndarray | None = None,
@@ -332,12 +334,13 @@ def colour_road(image: np.ndarray, seed: np.ndarray, allowed: np.ndarray | None 
         return empty
     d2 = model.distance(feat)
     road = _grow(model.accepts(feat, d2), seed, allowed, cfg)
-    if cfg.spill_width < 1.0 and _spilled(road, allowed, cfg):
+    rows = _spill_rows(allowed, (h, w), cfg) if cfg.spill_width < 1.0 else None
+    if rows is not None and _spilled(road, rows, cfg):
         for threshold in cfg.spill_thresholds:
             if threshold >= cfg.threshold:
                 continue
             tighter = _grow(model.accepts(feat, d2, threshold), seed, allowed, cfg)
-            if tighter.any() and not _spilled(tighter, allowed, cfg):
+            if tighter.any() and not _spilled(tighter, rows, cfg):
                 road = tighter
                 break
     outside = ~road if allowed is None else (allowed & ~road)
