@@ -382,16 +382,13 @@ class _StepSums:
     def _compute(self, blk: int) -> None:
         r0, r1 = blk * self.BLOCK, min((blk + 1) * self.BLOCK, self.h)
         k, w, pad = self.k, self.w, self.k + 1
-        padded = np.pad(self.score[r0:r1], ((0, 0), (pad, pad)), constant_values=-_SCORE_CLIP)
-        cs = np.zeros((r1 - r0, w + 2 * pad + 1), np.float32)
-        np.cumsum(padded, axis=1, dtype=np.float32, out=cs[:, 1:])
-        inv_k = np.float32(1.0 / k)
-
-        def part(a: int) -> np.ndarray:    # cs[:, x + pad + a] for x = 0..w (w + 1 columns)
-            return cs[:, pad + a:pad + a + w + 1]
-        mid, ahead, behind = part(0), part(k), part(-k)
-        after = (ahead - mid) * inv_k      # score[x : x+k]
-        before = (mid - behind) * inv_k    # score[x-k : x]
+        padded = cv2.copyMakeBorder(self.score[r0:r1], 0, 0, pad, pad, cv2.BORDER_CONSTANT,
+                                    value=-_SCORE_CLIP)
+        # box[:, c] = mean of padded[:, c : c + k] (a one-row box filter, summed in double
+        # precision by OpenCV); score column x is padded column x + pad
+        box = cv2.blur(padded, (k, 1), anchor=(0, 0), borderType=cv2.BORDER_CONSTANT)
+        after = box[:, pad:pad + w + 1]            # score[x : x+k], x = 0..w
+        before = box[:, pad - k:pad - k + w + 1]   # score[x-k : x]
         # the right edge's inside score[x-k+1 : x+1] is ``before`` one column on, its
         # outside score[x+1 : x+1+k] ``after`` one column on (the same sums)
         self._left[r0:r1] = _gated_step(after[:, :w], before[:, :w])
@@ -413,10 +410,16 @@ class _StepSums:
 
 
 def _subpixel(resp: np.ndarray, i: int) -> float:
+    """Sub-pixel position of the peak ``i`` of ``resp`` (a parabola's vertex).
+
+    The parabola runs through the peak and its two neighbours; ``i`` itself at the ends of
+    ``resp`` or where the three values do not form a peak.
+    """
     if 0 < i < resp.size - 1:
-        d = resp[i - 1] - 2.0 * resp[i] + resp[i + 1]
+        a, b, c = resp[i - 1:i + 2].tolist()
+        d = a - 2.0 * b + c
         if d < 0:
-            return i + 0.5 * float(resp[i - 1] - resp[i + 1]) / float(d)
+            return i + 0.5 * (a - c) / d
     return float(i)
 
 
@@ -571,6 +574,9 @@ def _track_steps(steps: _StepSums, cs: np.ndarray, top: int, y0: int,
     # above ``top`` no pixel is path-like: a track reaching it has lost the path
     miss, end = 0, ('top' if top == 0 else 'lost')
     held_l = held_r = 0
+    min_step, max_miss = float(cfg.min_step), int(cfg.max_miss_rows)
+    window_px, window_frac, gain = float(cfg.window_px), float(cfg.window_frac), cfg.trend_gain
+    floor, ceil = math.floor, math.ceil
     for y in range(y0, top - 1, -1):
         j = y - top                       # row in the step maps
         lp, rp = (lft, rgt) if y == y0 else (lft + dl, rgt + dr)
@@ -580,24 +586,29 @@ def _track_steps(steps: _StepSums, cs: np.ndarray, top: int, y0: int,
             break
         # An edge held for n rows is searched n times wider (re-acquired after a post, or
         # when it switches between the two sides of a kerb board), up to a tenth of the width.
-        win = cfg.window_px + cfg.window_frac * width
-        win_l = min(win * (1 + held_l), max(win, 0.1 * width))
-        win_r = min(win * (1 + held_r), max(win, 0.1 * width))
-        a_l, b_l = max(math.floor(lp - win_l), 0), min(math.ceil(lp + win_l), w - 1) + 1
-        a_r, b_r = max(math.floor(rp - win_r), 0), min(math.ceil(rp + win_r), w - 1) + 1
+        win = window_px + window_frac * width
+        widest = max(win, 0.1 * width)
+        win_l = min(win * (1 + held_l), widest)
+        win_r = min(win * (1 + held_r), widest)
+        a_l, b_l = max(floor(lp - win_l), 0), min(ceil(lp + win_l), w - 1) + 1
+        a_r, b_r = max(floor(rp - win_r), 0), min(ceil(rp + win_r), w - 1) + 1
         left_row, right_row = steps.rows(j)
-        seg_l = left_row[a_l:b_l] if b_l > a_l else np.zeros(0, np.float32)
-        seg_r = right_row[a_r:b_r] if b_r > a_r else np.zeros(0, np.float32)
-        il = int(seg_l.argmax()) if seg_l.size else -1
-        ir = int(seg_r.argmax()) if seg_r.size else -1
-        ok_l = il >= 0 and float(seg_l[il]) >= cfg.min_step
-        ok_r = ir >= 0 and float(seg_r[ir]) >= cfg.min_step
+        il = ir = -1
+        ok_l = ok_r = False
+        if b_l > a_l:
+            seg_l = left_row[a_l:b_l]
+            il = int(seg_l.argmax())
+            ok_l = seg_l.item(il) >= min_step
+        if b_r > a_r:
+            seg_r = right_row[a_r:b_r]
+            ir = int(seg_r.argmax())
+            ok_r = seg_r.item(ir) >= min_step
         ia = min(max(int(lp + 0.2 * width), 0), w - 1)
         ib = min(max(int(rp - 0.2 * width), ia + 1), w)
-        inside = float(cs[j, ib] - cs[j, ia]) / (ib - ia)
+        inside = (cs.item(j, ib) - cs.item(j, ia)) / (ib - ia)
         if (not ok_l and not ok_r) or inside < 0:
             miss += 1
-            if miss > cfg.max_miss_rows:
+            if miss > max_miss:
                 end = 'lost'
                 break
             lft, rgt = lp, rp
@@ -616,8 +627,8 @@ def _track_steps(steps: _StepSums, cs: np.ndarray, top: int, y0: int,
         rs.append(nr)
         held.append(not (ok_l and ok_r))
         if y != y0:
-            dl += cfg.trend_gain * ((nl - lft) - dl)
-            dr += cfg.trend_gain * ((nr - rgt) - dr)
+            dl += gain * ((nl - lft) - dl)
+            dr += gain * ((nr - rgt) - dr)
         lft, rgt = nl, nr
     return PathTrack(np.asarray(rows, np.int64), np.asarray(ls, float), np.asarray(rs, float),
                      np.asarray(held, bool), end)
