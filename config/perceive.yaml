@@ -31,6 +31,8 @@
     warn_throttle: 5.0
     # processes running the pipeline; 1 = the node's own thread, more process that many frames at once on as many cores (read-only) [1, 64]
     workers: 1
+    # while nobody subscribes bendpath/mask, bendpath/surfaces or bendpath/overlay, run only what the slope needs (method auto: its bending method; the same slope and advice, the forest road skipped)
+    lazy_mask: true
     # method auto: run its two methods in two threads at once (the same results; faster only where a core is idle, docs/measurements.md); applies with workers 1 on a process that may use two or more CPUs, and sets the pipeline file's fusion.parallel_methods (read-only)
     parallel_methods: false
     # pipeline method: 'bending', 'forest' or 'auto'

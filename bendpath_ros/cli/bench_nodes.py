@@ -40,6 +40,10 @@ def register(subparsers, name: str, summary: str) -> None:
     p.add_argument('--workers', type=positive_int, default=1, metavar='N',
                    help="perceive's workers parameter and bag process --jobs, on N CPUs "
                    '(default 1)')
+    p.add_argument('--with-mask', action='store_true',
+                   help='also subscribe bendpath/mask: perceive then runs its full method '
+                   '(default: only the advice topics are subscribed, as a robot that takes '
+                   'only the advice, and perceive runs what the slope needs, lazy_mask)')
     p.set_defaults(func=run)
 
 
@@ -54,7 +58,8 @@ def run(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     perceive_cpus, own_cpus = bench.cpu_plan(args.workers)
-    results: dict = {'workers': args.workers, 'perceive_cpus': sorted(perceive_cpus),
+    results: dict = {'workers': args.workers, 'with_mask': bool(args.with_mask),
+                     'perceive_cpus': sorted(perceive_cpus),
                      'own_cpus': sorted(own_cpus) if own_cpus else None, 'sizes': {}}
     started = time.monotonic()
 
@@ -102,14 +107,15 @@ def _measure_size(args, label, out, perceive_cpus, own_cpus, say) -> dict:
     bag = out / f'frames_{label}'
     say(f'{label}: rendering {args.frames} synthetic frames')
     bench.make_frames_bag(bag, width, height, args.frames)
-    base = bench.baseline_ms(bag, perceive_cpus)
+    base = bench.baseline_ms(bag, perceive_cpus, with_mask=args.with_mask)
     base_median = float(np.median(base))
     say(f'{label}: baseline understand() alone on CPU {sorted(perceive_cpus)}: '
         f'median {base_median:.1f} ms/frame (-> {1e3 / base_median:.1f} Hz)')
     def run_trial(name, hz, qos='reliable'):
         result = bench.trial(bag, out / f'logs_{label}_{name}', args.domain_id,
                              (width, height), hz, args.trial_seconds, perceive_cpus,
-                             own_cpus, qos=qos, workers=args.workers)
+                             own_cpus, qos=qos, workers=args.workers,
+                             with_mask=args.with_mask)
         say(f'{label}: {hz:g} Hz in, {qos} input QoS: processed '
             f'{result.processed_hz:.1f} Hz, dropped {result.dropped}/{result.published}'
             f'{_breakdown(result)}, latency median {_ms(result.latency(50))} ms, p95 '

@@ -383,6 +383,25 @@ def _method_threads() -> ThreadPoolExecutor:
         return _POOL[1]
 
 
+def slope_method(method: str, config) -> str:
+    """Return the method that gives ``method``'s slope without the work only its mask needs.
+
+    ``auto`` takes its slope, Table 3 motion and slope confidence from the bending method
+    alone whenever that runs on every frame (``FusionConfig.bending_gate`` >= 1, the
+    default; :func:`fuse` copies them from the bending result): the forest road, the vote
+    and the outline's far plane shape only the mask and the surfaces.  A caller that
+    publishes no mask -- a node nobody subscribes the mask of -- can run ``'bending'``
+    instead and gets the same slope decision.  Every other method, and ``auto`` with a
+    lower gate (whose bending run depends on the forest's confidence), is its own.
+
+    >>> slope_method('auto', None), slope_method('forest', None)
+    ('bending', 'forest')
+    """
+    if method != 'auto':
+        return method
+    return 'bending' if _configs(config)[1].bending_gate >= 1.0 else method
+
+
 def understand_auto(image: np.ndarray, config,
                     exclude: np.ndarray | None = None) -> SceneUnderstanding:
     """Run the ``'auto'`` method: forest first, bending when needed, then :func:`fuse`.

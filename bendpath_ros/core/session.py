@@ -193,7 +193,16 @@ class PerceptionSession:
         self._last_t: float | None = None
         self._pending: list[tuple[float, float, float]] = []
 
-    def process(self, image: np.ndarray, stamp: float) -> FrameResult:
+    def forget_mask(self) -> None:
+        """Forget the smoothed mask: the next frame's mask starts it again.
+
+        For a caller whose frames' masks stop being comparable (a change of method).
+        """
+        self._road = None
+        self._road_t = None
+
+    def process(self, image: np.ndarray, stamp: float, method: str | None = None
+                ) -> FrameResult:
         """Run the pipeline on one frame and update the temporal state.
 
         Parameters
@@ -202,13 +211,17 @@ class PerceptionSession:
             Grey or BGR, as :func:`~bendpath_ros.core.pipeline.understand` takes.
         stamp : float
             Frame time, s.
+        method : str, optional
+            The method of this frame instead of ``config.method`` (the ``perceive`` node
+            runs :func:`~bendpath_ros.core.fusion.slope_method` while nobody subscribes
+            its mask).
         """
         if not math.isfinite(stamp):
             raise ValueError(f'stamp must be finite, got {stamp}')
         start = time.perf_counter()
         exclude = self.static_mask(image, stamp)
         kwargs = {} if exclude is None else {'exclude': exclude}
-        scene = self._understand(image, method=self.config.method,
+        scene = self._understand(image, method=method or self.config.method,
                                  config=self.pipeline_config, **kwargs)
         return self.finish(stamp, scene, (time.perf_counter() - start) * 1e3)
 

@@ -37,6 +37,14 @@ backwards, which resets the session, aside); the node then
 keeps up with a camera up to ``workers`` times faster (the latency of a frame stays what
 the pipeline takes).
 
+The mask on demand (``lazy_mask``, on by default): while nobody subscribes
+``bendpath/mask``, ``bendpath/surfaces`` or ``bendpath/overlay`` -- a robot that takes
+only the slope and the advice -- the frames run
+:func:`~bendpath_ros.core.fusion.slope_method` of the method (``bending`` for ``auto``),
+which gives the same slope, motion and confidence without the forest road that only the
+mask needs; the first frame after a mask subscriber appears runs the method again (the
+smoothed mask starts afresh).  Diagnostics ``frame_method`` says which ran last.
+
 Two threads per frame (``parallel_methods``, off by default; with ``workers`` 1 where the
 node may use two or more CPUs): method ``auto``'s forest method runs in a second thread
 while its bending method runs in the worker thread; the outputs are the same, and a frame
@@ -65,6 +73,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from visualization_msgs.msg import MarkerArray
 
+from bendpath_ros.core.fusion import slope_method
 from bendpath_ros.core.pipeline import slope_source
 from bendpath_ros.core.session import PerceptionSession, SessionConfig
 from bendpath_ros.messages.camera_info import (
@@ -131,6 +140,10 @@ class PerceiveConfig:
         'description': "processes running the pipeline; 1 = the node's own thread, more "
                        'process that many frames at once on as many cores (read-only)',
         'range': (1, 64)})
+    lazy_mask: bool = field(default=True, metadata={
+        'description': 'while nobody subscribes bendpath/mask, bendpath/surfaces or '
+                       'bendpath/overlay, run only what the slope needs (method auto: its '
+                       'bending method; the same slope and advice, the forest road skipped)'})
     parallel_methods: bool = field(default=False, metadata={
         'description': "method auto: run its two methods in two threads at once (the same "
                        'results; faster only where a core is idle, docs/measurements.md); '
@@ -160,6 +173,9 @@ def parallel_methods_apply(node: PerceiveConfig) -> bool:
     return bool(node.parallel_methods) and node.workers == 1 and cpus >= 2
 
 
+#: The outputs only the mask stage of a method serves (``lazy_mask``).
+MASK_TOPICS = (TOPIC_MASK, TOPIC_SURFACES, TOPIC_OVERLAY)
+
 READ_ONLY = ('qos_reliability', 'qos_depth', 'subscribe_image', 'subscribe_compressed',
              'use_camera_info', 'workers', 'parallel_methods')
 
@@ -187,6 +203,7 @@ class _Stats:
         self.last_confidence = math.nan
         self.last_slope = math.nan
         self.last_slope_source = 'none'
+        self.last_method = 'none'           # the method the last frame ran
         self.last_problem = ''
         self.camera_info_received = self.camera_info_rejected = 0
         self.last_focal = math.nan          # focal length of the last frame, px (nan: none)
@@ -238,6 +255,7 @@ class PerceiveNode(Node):
         self._intrinsics = None              # the newest valid CameraInfo's
         self._applied = (self._pipeline, None)  # (pipeline file's config, camera focal/None)
         self._pending = None  # (kind, msg): the one-slot mailbox
+        self._frame_method_last = None       # the method of the last frame handed out
         qos = QoSProfile(depth=cfg['node'].qos_depth, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.BEST_EFFORT
                          if cfg['node'].qos_reliability == 'best_effort'
@@ -413,8 +431,31 @@ class PerceiveNode(Node):
         if frame is None:
             return
         image, stamp, source, focal = frame
-        result = self._session.process(image, stamp)
+        result = self._session.process(image, stamp, self._frame_method())
         self._publish(result, msg.header, image, start, source, focal)
+
+    def _frame_method(self) -> str:
+        """Return the method of the next frame (worker thread, session lock held if any).
+
+        The session's method; while nobody subscribes the mask, the surfaces or the
+        overlay (``lazy_mask``), :func:`~bendpath_ros.core.fusion.slope_method` of it.
+        Going back to the session's method forgets the smoothed mask (it was smoothed
+        over the other method's masks).
+        """
+        method = self._session.config.method
+        if self._params.configs['node'].lazy_mask and not any(
+                self._pubs[t].get_subscription_count() for t in MASK_TOPICS):
+            method = slope_method(method, self._session.pipeline_config)
+        if method != self._frame_method_last:
+            if self._frame_method_last is not None:
+                self._session.forget_mask()
+                self.get_logger().info(f'frames now run method {method}'
+                                       + (' (nobody subscribes the mask)'
+                                          if method != self._session.config.method else ''))
+            self._frame_method_last = method
+        with self._lock:
+            self.stats.last_method = method
+        return method
 
     def _submit(self, kind: str, msg) -> None:
         """Decode a frame, fold it into the static region, hand its pipeline call out."""
@@ -427,8 +468,7 @@ class PerceiveNode(Node):
             t_static = time.perf_counter()
             exclude = self._session.static_mask(image, stamp)
             static_ms = (time.perf_counter() - t_static) * 1e3
-            args = (image, self._session.config.method, self._session.pipeline_config,
-                    exclude)
+            args = (image, self._frame_method(), self._session.pipeline_config, exclude)
         with self._lock:
             try:
                 future = self._pool.submit(*args)
@@ -564,6 +604,7 @@ class PerceiveNode(Node):
                 'evidence': f'{s.last_confidence:.3f}', 'slope_rad': f'{s.last_slope:.4f}',
                 'slope_source': s.last_slope_source,
                 'method': self._params.configs['session'].method,
+                'frame_method': s.last_method,
                 'pipeline_config': self._params.configs['node'].pipeline_config
                 or '(built-in defaults)',
                 'intrinsics': s.last_intrinsics, 'focal_px': f'{s.last_focal:.2f}',

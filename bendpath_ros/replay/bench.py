@@ -113,11 +113,17 @@ def make_frames_bag(path: Path, width: int, height: int, frames: int, rate_hz: f
                     path, rate_hz=rate_hz, overwrite=True)
 
 
-def baseline_ms(bag_path: Path, cpus: set[int], repeats: int = 1) -> list[float]:
-    """Per-frame wall time of ``understand`` alone (perceive's defaults), pinned to ``cpus``."""
+def baseline_ms(bag_path: Path, cpus: set[int], repeats: int = 1, with_mask: bool = True
+                ) -> list[float]:
+    """Per-frame wall time of ``understand`` alone (perceive's defaults), pinned to ``cpus``.
+
+    ``with_mask`` False: the method perceive runs while nobody subscribes its mask
+    (``lazy_mask``: :func:`~bendpath_ros.core.fusion.slope_method` of its method).
+    """
     import cv2
 
     from bendpath_ros.bags.reader import ImageBag, deserialize
+    from bendpath_ros.core.fusion import slope_method
     from bendpath_ros.core.pipeline import understand
     from bendpath_ros.messages.image_codec import image_msg_to_bgr
     from bendpath_ros.nodes.perceive import parameter_groups
@@ -125,6 +131,8 @@ def baseline_ms(bag_path: Path, cpus: set[int], repeats: int = 1) -> list[float]
 
     method = parameter_groups()['session'][1].method
     config = default_config()
+    if not with_mask:
+        method = slope_method(method, config)
     images = [image_msg_to_bgr(deserialize(m)) for m in ImageBag(bag_path)]
     saved = os.sched_getaffinity(0)
     cv2.setNumThreads(1)
@@ -173,19 +181,24 @@ def analyse(run, size, input_hz: float, duration_s: float) -> TrialResult:
 
 def trial(bag_path: Path, work_dir: Path, domain_id: int, size, input_hz: float,
           duration_s: float, perceive_cpus, own_cpus, qos: str = 'reliable',
-          progress=None, workers: int = 1) -> TrialResult:
+          progress=None, workers: int = 1, with_mask: bool = False) -> TrialResult:
     """Run the nodes with the bag looped at ``input_hz`` for ``duration_s``.
 
     ``qos`` is perceive's ``qos_reliability``: ``reliable`` measures what the node keeps
     up with (nothing is lost before it), ``best_effort`` (the camera default) adds what
-    the transport loses.
+    the transport loses.  The recorder subscribes the advice's topics
+    (:data:`BENCH_TOPICS`), as a robot that takes only the advice, so perceive runs only
+    what the slope needs (``lazy_mask``); ``with_mask`` subscribes ``bendpath/mask`` too
+    and measures the full method.
     """
     saved = os.sched_getaffinity(0)
     _affinity(own_cpus)
     try:
         run = run_live(bag_path, work_dir, domain_id, advise_params={'twist_stamped': True},
                        perceive_params={'qos_reliability': qos, 'workers': int(workers)},
-                       record_topics=BENCH_TOPICS, perceive_cpus=perceive_cpus,
+                       record_topics=BENCH_TOPICS + (('bendpath/mask',) if with_mask
+                                                     else ()),
+                       perceive_cpus=perceive_cpus,
                        loop_rate_hz=input_hz, loop_duration_s=duration_s, settle_s=1.0,
                        progress=progress)
     finally:
