@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -365,3 +366,18 @@ def test_jobs_must_be_a_positive_integer():
     for bad in (0, -1, 1.5, True):
         with pytest.raises(ValueError, match='jobs'):
             ProcessOptions(jobs=bad)
+
+
+def test_no_mask_writes_the_same_slopes_and_advice_without_the_mask(drive, tmp_path):
+    # the frames run the slope method (bending for auto): slopes and advice are auto's
+    full, lean = tmp_path / 'full', tmp_path / 'lean'
+    process_bag(drive, full, STAMPED)
+    summary = process_bag(drive, lean, replace(STAMPED, mask=False))
+    a, b = read_topics(full), read_topics(lean)
+    assert {'/bendpath/mask', '/bendpath/surfaces'} <= set(a)
+    assert not {'/bendpath/mask', '/bendpath/surfaces', '/bendpath/overlay'} & set(b)
+    for topic in ('/bendpath/slope', '/cmd_vel_advice', '/bendpath/motion'):
+        assert [canonical(m) for _, _, m in a[topic]] == [canonical(m) for _, _, m in b[topic]]
+    assert summary.frames == FRAMES
+    rows = list(csv.DictReader(summary.csv.open()))
+    assert not any(k.startswith('forest.') and rows[0][k] for k in rows[0])

@@ -83,6 +83,12 @@ class ProcessOptions:
         are used for anything they do not set.
     overlay : bool
         Write ``bendpath/overlay`` too (if the perceive configuration enables it).
+    mask : bool
+        Write ``bendpath/mask``, ``bendpath/surfaces`` and ``bendpath/overlay``.  False
+        writes the slope, the advice and the CSV only, and the frames run
+        :func:`~bendpath_ros.core.fusion.slope_method` of the method (``bending`` for
+        ``auto``): the same slopes and advice, as the node's ``lazy_mask`` gives a robot
+        that subscribes no mask.
     overwrite : bool
         Replace an existing output bag.
     csv_path : path, optional
@@ -100,6 +106,7 @@ class ProcessOptions:
     perceive_params: Path | None = None
     advise_params: Path | None = None
     overlay: bool = True
+    mask: bool = True
     overwrite: bool = False
     csv_path: Path | None = None
     perceive_overrides: dict = field(default_factory=dict)
@@ -389,6 +396,7 @@ def process_bag(bag_path: str | Path, out: str | Path,
     """
     from rclpy.serialization import deserialize_message
 
+    from bendpath_ros.core.fusion import slope_method
     from bendpath_ros.core.session import PerceptionSession
     from bendpath_ros.messages.camera_info import focal_source, with_focal
     from bendpath_ros.messages.image_codec import (
@@ -396,7 +404,7 @@ def process_bag(bag_path: str | Path, out: str | Path,
         decode_compressed,
         image_msg_to_bgr,
     )
-    from bendpath_ros.nodes.outputs import build_outputs
+    from bendpath_ros.nodes.outputs import MASK_TOPICS, build_outputs
     from bendpath_ros.replay.player import message_class
     from bendpath_ros.workers import FramePool
 
@@ -415,6 +423,8 @@ def process_bag(bag_path: str | Path, out: str | Path,
     msg_class = message_class(bag.msgtype)
     max_pixels = configs['node'].max_pixels
     session = PerceptionSession(configs['pipeline'], configs['session'])
+    method = session.config.method if options.mask else \
+        slope_method(session.config.method, configs['pipeline'])
     infos, info_text = _camera_infos(bag, configs['node'].use_camera_info)
     intrinsics, next_info = None, 0
     advisor = start_advisor(advise['advisor'], advise['node'].tick_rate)
@@ -439,6 +449,8 @@ def process_bag(bag_path: str | Path, out: str | Path,
         result = session.finish(frame.stamp, scene, frame.static_ms + ms)
         advice = advisor.observe(frame.stamp, result.slope_rad, result.confidence)
         outputs = build_outputs(result, frame.header, output_config, frame.image)
+        if not options.mask:
+            outputs = {t: m for t, m in outputs.items() if t not in MASK_TOPICS}
         outputs.update(advice_messages(advice, frame.header, advise['node']))
         for topic, out_msg in outputs.items():
             writer.write_rclpy('/' + topic.lstrip('/'), frame.log_time_ns, out_msg)
@@ -495,7 +507,7 @@ def process_bag(bag_path: str | Path, out: str | Path,
                 t_static = time.perf_counter()
                 exclude = session.static_mask(image, stamp)
                 static_ms = (time.perf_counter() - t_static) * 1e3
-                job = pool.submit(image, session.config.method, config, exclude)
+                job = pool.submit(image, method, config, exclude)
                 pending.append(_Frame(row, message.log_time_ns, msg.header, image, stamp,
                                       config, t0, job, static_ms))
                 drain(0 if backwards else pool.ahead)

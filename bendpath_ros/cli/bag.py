@@ -93,6 +93,10 @@ def register(subparsers, name: str, summary: str) -> None:
                          "perceive params file's pipeline_config)")
     process.add_argument('--no-overlay', action='store_true',
                          help='do not write bendpath/overlay')
+    process.add_argument('--no-mask', action='store_true',
+                         help='write only bendpath/slope, the advice and the CSV: the frames '
+                         'run what the slope needs (method auto: its bending method), the '
+                         'same slopes and advice in less time')
     process.add_argument('--force', action='store_true', help='replace an existing OUT')
     process.add_argument('--jobs', type=positive_int, default=1, metavar='N',
                          help='processes running the pipeline (default 1); the outputs are '
@@ -217,7 +221,8 @@ def _run_process(args) -> int:
     from bendpath_ros.workers import BrokenProcessPool
     options = ProcessOptions(topic=args.topic, perceive_params=args.perceive_params,
                              advise_params=args.advise_params,
-                             overlay=not args.no_overlay, overwrite=args.force,
+                             overlay=not args.no_overlay, mask=not args.no_mask,
+                             overwrite=args.force,
                              csv_path=args.csv, jobs=args.jobs, perceive_overrides=(
                                  {} if args.pipeline_config is None
                                  else {'pipeline_config': args.pipeline_config}))

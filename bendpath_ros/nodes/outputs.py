@@ -44,6 +44,9 @@ TOPIC_MASK = 'bendpath/mask'
 TOPIC_SURFACES = 'bendpath/surfaces'
 TOPIC_SLOPE = 'bendpath/slope'
 TOPIC_OVERLAY = 'bendpath/overlay'
+#: The outputs of a method's mask stage, not of its slope (``perceive``'s ``lazy_mask``,
+#: ``bendpath bag process --no-mask``).
+MASK_TOPICS = (TOPIC_MASK, TOPIC_SURFACES, TOPIC_OVERLAY)
 
 
 @dataclass(frozen=True)

@@ -89,6 +89,7 @@ from bendpath_ros.messages.image_codec import (
     image_msg_to_bgr,
 )
 from bendpath_ros.nodes.outputs import (
+    MASK_TOPICS,
     TOPIC_MASK,
     TOPIC_OVERLAY,
     TOPIC_SLOPE,
@@ -172,9 +173,6 @@ def parallel_methods_apply(node: PerceiveConfig) -> bool:
         cpus = os.cpu_count() or 1
     return bool(node.parallel_methods) and node.workers == 1 and cpus >= 2
 
-
-#: The outputs only the mask stage of a method serves (``lazy_mask``).
-MASK_TOPICS = (TOPIC_MASK, TOPIC_SURFACES, TOPIC_OVERLAY)
 
 READ_ONLY = ('qos_reliability', 'qos_depth', 'subscribe_image', 'subscribe_compressed',
              'use_camera_info', 'workers', 'parallel_methods')
