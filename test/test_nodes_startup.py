@@ -108,7 +108,9 @@ def test_advise_says_when_it_is_ready(tmp_path):
 
 @pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason='needs two CPUs')
 def test_perceive_runs_auto_in_two_threads_when_told_to(tmp_path):
-    assert not line_says_two_threads(ready_line(tmp_path, 'perceive', []))
+    default = ready_line(tmp_path, 'perceive', [])
+    assert not line_says_two_threads(default)
+    assert '; the mask stage only while the mask is subscribed (lazy_mask)' in default
     assert line_says_two_threads(
         ready_line(tmp_path, 'perceive', ['-p', 'parallel_methods:=true']))
     assert not line_says_two_threads(ready_line(

@@ -298,6 +298,8 @@ class PerceiveNode(Node):
             f'{node.qos_reliability}, depth {node.qos_depth}'
             + ('' if node.use_camera_info else '; camera_info not used')
             + (f'; {node.workers} worker processes' if node.workers > 1 else '')
+            + ('; the mask stage only while the mask is subscribed (lazy_mask)'
+               if node.lazy_mask and cfg['session'].method == 'auto' else '')
             + ('; auto in two threads' if self._parallel and cfg['session'].method == 'auto'
                else ''))
 
