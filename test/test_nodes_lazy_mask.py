@@ -2,7 +2,7 @@
 
 A robot that takes only the slope (``advise``) subscribes no mask: the frames then run the
 bending method alone, whose slope is auto's (``core.fusion.slope_method``); a mask
-subscriber brings auto back, and the mask it receives is auto's.
+subscriber brings auto back.  In the node's own thread and with two worker processes.
 """
 
 from __future__ import annotations
@@ -20,13 +20,14 @@ from test_nodes_perceive import corridor, image_msg
 DOMAIN = 66
 
 
-@pytest.fixture(scope='module')
-def rig(tmp_path_factory):
+@pytest.fixture(scope='module', params=[1, 2], ids=['in-thread', 'two-workers'])
+def rig(request, tmp_path_factory):
     tmp = tmp_path_factory.mktemp('lazy')
     env = ros_env(tmp, DOMAIN)
     node = NodeProcess('perceive', ['-r', '__node:=perceive_lazy', '--params-file',
                                     str(REPO / 'config' / 'perceive.yaml'),
-                                    '-p', 'diagnostics_period:=0.2'], env, tmp / 'p.log')
+                                    '-p', 'diagnostics_period:=0.2',
+                                    '-p', f'workers:={request.param}'], env, tmp / 'p.log')
     probe = Probe(DOMAIN)
     pub = probe.node.create_publisher(Image, 'image',
                                       QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
