@@ -28,7 +28,7 @@ from bendpath_ros.core.appearance import (
 )
 
 __all__ = ['ColourConfig', 'ColourRoad', 'colour_road', 'seed_mask', 'choose_seed',
-           'widest_row', 'excess_green', 'log_chromaticity']
+           'widest_row', 'visible_ground', 'excess_green', 'log_chromaticity']
 
 
 @dataclass(frozen=True)
@@ -260,23 +260,31 @@ def _grow(accepted: np.ndarray, seed: np.ndarray, allowed: np.ndarray | None,
     return m.astype(bool)
 
 
+def visible_ground(allowed: np.ndarray) -> tuple[int, int] | None:
+    """Return the ground rows ``(top, bottom)`` of the region a road may take, or None.
+
+    ``top`` is the first row ``allowed`` (H, W) bool holds (the horizon); ``bottom`` the
+    row after the last one on which it covers at least half the width (the visible ground
+    ends above a static region such as a hood).  None when no row is half covered.
+    """
+    w = allowed.shape[1]
+    seen = np.flatnonzero(2 * np.count_nonzero(allowed, axis=1) >= w)
+    if not len(seen):
+        return None
+    return int(np.argmax(allowed.any(axis=1))), int(seen[-1]) + 1
+
+
 def _spill_rows(allowed: np.ndarray | None, shape: tuple[int, int],
                 cfg: ColourConfig) -> tuple[int, int] | None:
     """Return the rows ``[a, b)`` of the spill test, or None when there are none.
 
-    ``cfg.spill_rows`` are fractions of the ground rows: the horizon is the first row
-    ``allowed`` holds, the bottom the last row on which ``allowed`` covers half the width
-    (above a static region); the whole frame without ``allowed``.
+    ``cfg.spill_rows`` are fractions of the ground rows (:func:`visible_ground`); the
+    whole frame without ``allowed``.
     """
-    h, w = shape
-    if allowed is None:
-        top, bottom = 0, h
-    else:
-        rows = np.flatnonzero(allowed.any(axis=1))
-        seen = np.flatnonzero(2 * np.count_nonzero(allowed, axis=1) >= w)
-        if not len(rows) or not len(seen):
-            return None
-        top, bottom = int(rows[0]), int(seen[-1]) + 1
+    ground = (0, shape[0]) if allowed is None else visible_ground(allowed)
+    if ground is None:
+        return None
+    top, bottom = ground
     lo, hi = cfg.spill_rows
     a, b = int(top + lo * (bottom - top)), int(top + hi * (bottom - top))
     return (a, b) if b > a else None

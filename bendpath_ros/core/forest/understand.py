@@ -51,6 +51,7 @@ from bendpath_ros.core.forest.colour import (
     choose_seed,
     colour_road,
     seed_mask,
+    visible_ground,
     widest_row,
 )
 from bendpath_ros.core.forest.contour import ContourConfig, contour_lines
@@ -213,9 +214,8 @@ def _reseed_nearer(small: np.ndarray, seed: np.ndarray, col: ColourRoad,
     The visible ground ends where the excluded region (a hood) takes most of a row.
     Return ``(seed, road, widest row share, reseeded)``.
     """
-    h, w = allowed.shape
-    seen = np.flatnonzero(2 * np.count_nonzero(allowed, axis=1) >= w)
-    bottom = int(seen[-1]) + 1 if len(seen) else h
+    ground = visible_ground(allowed)
+    bottom = allowed.shape[0] if ground is None else ground[1]
     widest = widest_row(col.mask, horizon_y, bottom)
     if widest >= cfg.reseed_widest:
         return seed, col, widest, False
