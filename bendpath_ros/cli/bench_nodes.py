@@ -77,7 +77,8 @@ def run(args) -> int:
         seconds = args.memory_minutes * 60.0
         say(f'memory: 30 Hz at 640x480 for {args.memory_minutes:g} min ...')
         long = bench.trial(bag, out / 'logs_memory', args.domain_id, (640, 480), 30.0,
-                           seconds, perceive_cpus, own_cpus, workers=args.workers)
+                           seconds, perceive_cpus, own_cpus, workers=args.workers,
+                           with_mask=args.with_mask)
         first, last = long.rss_samples[1] if len(long.rss_samples) > 1 else \
             long.rss_samples[0], long.rss_samples[-1]
         for name in ('perceive', 'advise'):

@@ -113,12 +113,13 @@ def make_frames_bag(path: Path, width: int, height: int, frames: int, rate_hz: f
                     path, rate_hz=rate_hz, overwrite=True)
 
 
-def baseline_ms(bag_path: Path, cpus: set[int], repeats: int = 1, with_mask: bool = True
+def baseline_ms(bag_path: Path, cpus: set[int], repeats: int = 1, with_mask: bool = False
                 ) -> list[float]:
     """Per-frame wall time of ``understand`` alone (perceive's defaults), pinned to ``cpus``.
 
-    ``with_mask`` False: the method perceive runs while nobody subscribes its mask
-    (``lazy_mask``: :func:`~bendpath_ros.core.fusion.slope_method` of its method).
+    ``with_mask`` False (as :func:`trial`): the method perceive runs while nobody
+    subscribes its mask (``lazy_mask``: :func:`~bendpath_ros.core.fusion.slope_method` of
+    its method); True: its method.
     """
     import cv2
 
