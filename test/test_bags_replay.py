@@ -45,6 +45,21 @@ MAX_OPPOSITE = 2
 ADVISE_PARAMS = {'twist_stamped': True, 'timeout': 5.0}
 
 
+#: The replay runs once more when a slope perceive published never reached advise.  Both
+#: ends report their match before the bag plays (``run_live``), yet in a few full-suite runs
+#: on this loaded 2-core machine one such message was lost (advise counted 35 of 36, in
+#: runs where this file alone passed again and again); advise's state, and so every
+#: comparison with the offline reference, then differs.  That is transport between two
+#: processes, not the package: a second replay that loses one too still fails the tests.
+SLOPE_LOSS_RETRIES = 1
+
+
+def _slope_lost_between_nodes(run) -> bool:
+    """Tell whether advise counted fewer slopes than perceive processed frames."""
+    done = run.perceive_counters.get('frames_processed')
+    return done is not None and advise_count(run.received, 'slopes_received') != done
+
+
 @pytest.fixture(scope='module')
 def replay(tmp_path_factory):
     """Make the drive, replay it through the nodes, return (bag, run, records, extras)."""
@@ -52,10 +67,13 @@ def replay(tmp_path_factory):
     bag = root / 'drive'
     make_bag(frames_from_synthetic(FRAMES, 640, 480, seed=5, workers=2), bag,
              rate_hz=RATE_HZ)
-    run = run_live(bag, root / 'run', DOMAIN_ID, advise_params=ADVISE_PARAMS,
-                   perceive_params={'publish_overlay': True, 'qos_reliability': 'reliable',
-                                    'method': METHOD},
-                   record_overlay=True)
+    for attempt in range(1 + SLOPE_LOSS_RETRIES):
+        run = run_live(bag, root / f'run{attempt}', DOMAIN_ID, advise_params=ADVISE_PARAMS,
+                       perceive_params={'publish_overlay': True,
+                                        'qos_reliability': 'reliable', 'method': METHOD},
+                       record_overlay=True)
+        if not _slope_lost_between_nodes(run):
+            break
     records = report.frame_records(bag, read_truth(bag))
     cfg = AdvisorConfig()
     report.mark_clear(records, clear_rad=2 * cfg.slope_enter_rad, settle_s=0.5)
