@@ -126,6 +126,36 @@ def test_a_rolled_camera_is_levelled_and_reads_the_scene_slope(roll_rad):
     assert 'roll' in result.timings_ms
 
 
+def test_a_rolled_frame_runs_the_stages_after_its_vanishing_points_once(monkeypatch):
+    """The later stages of a rolled frame run on the levelled frame alone.
+
+    The roll needs the segments and vanishing points only: the angle projections and the
+    seeded outline's colour model run once, the segments are detected on each frame once.
+    """
+    from bendpath_ros.core import path_outline, pipeline
+    calls = {'lines': 0, 'angles': 0, 'seed': 0}
+
+    def counted(name, fn):
+        def wrapper(*args, **kwargs):
+            calls[name] += 1
+            return fn(*args, **kwargs)
+        return wrapper
+
+    monkeypatch.setattr(pipeline, 'detect_segments', counted('lines', pipeline.detect_segments))
+    monkeypatch.setattr(pipeline, 'find_angle_projections',
+                        counted('angles', pipeline.find_angle_projections))
+    monkeypatch.setattr(path_outline, '_seed_distance',
+                        counted('seed', path_outline._seed_distance))
+    image = render_scene(replace(random_spec(7009), roll_rad=0.1)).image
+    result = understand_bending(image, PipelineConfig())
+    assert 'roll_deg' in result.details
+    assert calls['lines'] == 2 and calls['angles'] == 1 and calls['seed'] <= 1
+    calls.update(lines=0, angles=0)
+    upright = understand_bending(render_scene(random_spec(7009)).image, PipelineConfig())
+    assert 'roll_deg' not in upright.details
+    assert calls['lines'] == 1 and calls['angles'] == 1
+
+
 def test_an_upright_camera_is_not_levelled():
     for seed in (7002, 7009):
         image = render_scene(replace(random_spec(seed), roll_rad=0.0)).image

@@ -108,7 +108,13 @@ from bendpath_ros.core.slope_cues.verdict import (
     skyline_verdict,
     vanishing_verdict,
 )
-from bendpath_ros.core.types import PATH_LABELS, Label, SceneUnderstanding, Surface
+from bendpath_ros.core.types import (
+    PATH_LABELS,
+    Label,
+    SceneUnderstanding,
+    Surface,
+    VanishingPoints,
+)
 from bendpath_ros.core.vanishing import (
     VanishingConfig,
     default_vanishing_points,
@@ -572,54 +578,88 @@ def understand_bending(image: np.ndarray, config: PipelineConfig,
     """Run the bending method of the paper (Sec. 3); see :func:`understand`.
 
     Where the frame's Manhattan vanishing points show the camera rolled
-    (:mod:`bendpath_ros.core.roll`, :attr:`PipelineConfig.roll`), the method runs again on
-    the frame levelled by that roll and its result is mapped back to the camera's frame:
-    the row-based slope stages need image rows across the path.  ``details['roll_deg']``
-    then holds the roll and ``timings_ms['roll']`` the first pass.
+    (:mod:`bendpath_ros.core.roll`, :attr:`PipelineConfig.roll`), the method runs on the
+    frame levelled by that roll and its result is mapped back to the camera's frame: the
+    row-based slope stages need image rows across the path.  The roll needs only the
+    frame's segments and vanishing points (:func:`_frame_start`), so the stages after them
+    run once, on the frame they answer for.  ``details['roll_deg']`` then holds the roll
+    and ``timings_ms['roll']`` the segments and vanishing points of the rolled frame.
     """
-    first = _bending_frame(image, config, segments, exclude)
-    roll = roll_to_correct(first.vanishing, first.segments, first.image_shape, config.roll)
-    if roll is None:
-        return first
     timer = _Timer()
-    level = level_rotation(first.image_shape, roll)
+    start = _frame_start(image, config, segments, timer)
+    roll = None if start is None or start.vanishing is None else roll_to_correct(
+        start.vanishing, start.segments, start.shape, config.roll)
+    if roll is None:
+        return _bending_frame(image, config, exclude=exclude, start=start, timer=timer)
+    first_ms = float(sum(timer.ms.values()))
+    timer = _Timer()
+    level = level_rotation(start.shape, roll)
     levelled_image = rotate_image(image, level)
     levelled_exclude = None if exclude is None else rotate_image(
         np.asarray(exclude, np.uint8), level, nearest=True).astype(bool)
     timer.lap('rotate')
-    levelled = _bending_frame(levelled_image, config, None, levelled_exclude)
+    levelled = _bending_frame(levelled_image, config, exclude=levelled_exclude)
     timer.lap('levelled')
     out = map_back(levelled, cv2.invertAffineTransform(level), roll)
     timer.lap('map_back')
     extra = timer.ms['rotate'] + timer.ms['map_back']   # the levelled pass has its own
-    return replace(out, timings_ms={'roll': float(sum(first.timings_ms.values())) + extra,
-                                    **levelled.timings_ms})
+    return replace(out, timings_ms={'roll': first_ms + extra, **levelled.timings_ms})
+
+
+@dataclass(frozen=True)
+class _FrameStart:
+    """A frame's line segments (Eq. 1) and Manhattan vanishing points (Eq. 2).
+
+    ``vanishing`` is None when fewer than two segments were found (the frame has no
+    result beyond its segments).
+    """
+
+    shape: tuple[int, int]
+    segments: np.ndarray
+    vanishing: VanishingPoints | None
+
+
+def _frame_start(image: np.ndarray, config: PipelineConfig, segments: np.ndarray | None,
+                 timer: _Timer) -> _FrameStart | None:
+    """Detect the segments (unless given) and the vanishing points; None below 4x4 pixels.
+
+    ``segments``: the frame's segments when a caller already detected them with
+    ``config.lines`` (the ``auto`` method can share one detection with the forest method).
+    """
+    shape = (int(image.shape[0]), int(image.shape[1]))
+    if shape[0] < 4 or shape[1] < 4:
+        return None
+    seg = detect_segments(image, config.lines) if segments is None else segments
+    timer.lap('lines')
+    if seg.shape[0] < 2:
+        return _FrameStart(shape, seg, None)
+    van = estimate_vanishing_points(seg, shape, config.vanishing)
+    timer.lap('vanishing')
+    return _FrameStart(shape, seg, van)
 
 
 def _bending_frame(image: np.ndarray, config: PipelineConfig,
-                   segments: np.ndarray | None = None,
-                   exclude: np.ndarray | None = None) -> SceneUnderstanding:
+                   exclude: np.ndarray | None = None, start: _FrameStart | None = None,
+                   timer: _Timer | None = None) -> SceneUnderstanding:
     """Run the bending method on the frame as given (:func:`understand_bending`).
 
-    ``segments`` are the frame's line segments (Eq. 1) when a caller already detected them
-    with ``config.lines`` (the ``auto`` method detects once and shares them with the
-    forest method); None detects them here.  ``exclude`` (H, W) bool, a static region of
-    the stream (a vehicle hood): the outline seeded from the colour in front of the
-    camera (:func:`~bendpath_ros.core.path_outline.seeded_outline`) takes its colour and
-    its near edges from the visible ground above it, never from it.
+    ``start``: the frame's segments and vanishing points (:func:`_frame_start`, timed by
+    ``timer``) when the caller has them; found here when None.  ``exclude`` (H, W) bool, a
+    static region of the stream (a vehicle hood): the outline seeded from the colour in
+    front of the camera (:func:`~bendpath_ros.core.path_outline.seeded_outline`) takes its
+    colour and its near edges from the visible ground above it, never from it.
     """
-    timer = _Timer()
+    if timer is None:
+        timer = _Timer()
+        start = _frame_start(image, config, None, timer)
     shape = (int(image.shape[0]), int(image.shape[1]))
-    if shape[0] < 4 or shape[1] < 4:
+    if start is None:
         return _empty_result('bending', shape, timer, 'image smaller than 4x4')
     cfg = config
-    seg = detect_segments(image, cfg.lines) if segments is None else segments
-    timer.lap('lines')
-    if seg.shape[0] < 2:
+    seg, van = start.segments, start.vanishing
+    if van is None:
         res = _empty_result('bending', shape, timer, 'fewer than 2 line segments')
         return replace(res, segments=seg)
-    van = estimate_vanishing_points(seg, shape, cfg.vanishing)
-    timer.lap('vanishing')
     ap = find_angle_projections(seg, van, cfg.angles)
     seg_vp = assign_lvp(seg, van, cfg.angles.vp_angle_tol_deg)
     timer.lap('angle_projections')

@@ -11,8 +11,9 @@ by ``r``.  Where that roll is clearly beyond what a level mount gives
 (:attr:`RollConfig.min_deg`) and the near-vertical segments lean by the same angle (a
 second reading, outside the vanishing-point fit: :func:`roll_to_correct`),
 :func:`bendpath_ros.core.pipeline.understand_bending` runs
-the bending method again on the frame rotated back by ``r`` about the image centre (the
-principal point the pipeline assumes) and maps its result back to the camera's frame
+the bending method on the frame rotated back by ``r`` about the image centre (the
+principal point the pipeline assumes; the rolled frame's own pass stops after its
+vanishing points, all the roll needs) and maps its result back to the camera's frame
 (:func:`map_back`): the mask, the segments, the vanishing points and the surface polygons
 by the inverse rotation, the 3D quads by the same rotation about the optical axis.  The
 slope, its motion and its confidence are quantities of the ground and the camera's
