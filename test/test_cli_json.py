@@ -71,6 +71,11 @@ def test_segment_json_carries_every_cue_verdict_and_the_slope_confidence():
     assert entry['confidence'] == r.slope_confidence and 0.5 <= entry['confidence'] <= 1.0
     assert all(v['kind'] in ('slope', 'crest', 'level', 'none')
                for v in entry['verdicts'].values())
+    # the mask's confidence is the calibrated probability read from the method's score
+    from bendpath_ros.core.mask_calibration import mask_probability
+    assert entry['mask_score'] == r.confidence
+    assert entry['mask_confidence'] == mask_probability('auto', r.confidence)
+    assert 0.0 <= entry['mask_confidence'] <= 1.0
 
 
 def _without_timings(entry: dict) -> dict:

@@ -72,3 +72,5 @@ def test_a_mask_subscriber_brings_the_full_method_back(rig):
     probe.spin_until(lambda: any(m.header.stamp.sec > 200 for m in masks), 30,
                      'a mask', node)
     assert 'frames now run method auto' in node.output()
+    values = diagnostics_values(diag[-1], 'perception')[2]
+    assert 0.0 <= float(values['mask_confidence']) <= 1.0

@@ -99,12 +99,17 @@ def result_json(r) -> dict:
     ``slope_source`` names the cue that decided the slope
     (:func:`~bendpath_ros.core.pipeline.slope_source`, as in perceive's diagnostics),
     ``verdicts`` what every cue said (:func:`verdicts_json`), ``mask_confidence`` the
-    confidence of the mask (``confidence`` is the slope's).
+    measured probability that the path mask is right
+    (:func:`~bendpath_ros.core.mask_calibration.mask_probability`; ``confidence`` is the
+    slope's) and ``mask_score`` the method's own mask confidence it is read from.
     """
+    from bendpath_ros.core.mask_calibration import mask_probability
     from bendpath_ros.core.pipeline import slope_source
 
     return {'slope': _num(r.slope_rad), 'motion': r.motion,
-            'confidence': float(r.slope_confidence), 'mask_confidence': float(r.confidence),
+            'confidence': float(r.slope_confidence),
+            'mask_confidence': _num(mask_probability(r.method, r.confidence)),
+            'mask_score': float(r.confidence),
             'surfaces': [surface_json(s) for s in r.surfaces],
             'method': r.method, 'slope_source': slope_source(r),
             'verdicts': verdicts_json(r.slope_decision),

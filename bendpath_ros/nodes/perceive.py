@@ -74,6 +74,7 @@ from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from visualization_msgs.msg import MarkerArray
 
 from bendpath_ros.core.fusion import slope_method
+from bendpath_ros.core.mask_calibration import mask_probability
 from bendpath_ros.core.pipeline import slope_source
 from bendpath_ros.core.session import PerceptionSession, SessionConfig
 from bendpath_ros.messages.camera_info import (
@@ -199,6 +200,7 @@ class _Stats:
         self.window_received = 0
         self.window_processed = 0
         self.last_confidence = math.nan
+        self.last_mask_confidence = math.nan  # core.mask_calibration of the last frame
         self.last_slope = math.nan
         self.last_slope_source = 'none'
         self.last_method = 'none'           # the method the last frame ran
@@ -556,6 +558,8 @@ class PerceiveNode(Node):
             self.stats.processing_ms.append(result.processing_ms)
             self.stats.frame_ms.append(frame_ms)
             self.stats.last_confidence = result.confidence
+            self.stats.last_mask_confidence = mask_probability(result.scene.method,
+                                                               result.scene.confidence)
             self.stats.last_slope = result.slope_rad
             self.stats.last_slope_source = slope_source(result.scene)
             self.stats.last_intrinsics, self.stats.last_focal = source, focal
@@ -603,6 +607,7 @@ class PerceiveNode(Node):
                 'frames_failed': str(s.errors),
                 'evidence': f'{s.last_confidence:.3f}', 'slope_rad': f'{s.last_slope:.4f}',
                 'slope_source': s.last_slope_source,
+                'mask_confidence': f'{s.last_mask_confidence:.3f}',
                 'method': self._params.configs['session'].method,
                 'frame_method': s.last_method,
                 'pipeline_config': self._params.configs['node'].pipeline_config

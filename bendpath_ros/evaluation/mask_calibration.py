@@ -1,0 +1,183 @@
+"""Fit and check the map from mask confidence to probability (``core.mask_calibration``).
+
+Run ``python -m bendpath_ros.evaluation.mask_calibration FILE... [--holdout TEXT...]
+[--holdout-file FILE...] [--fit]``.  Each FILE holds the per-frame records of
+``python -m bendpath_ros.evaluation.mask_robustness DATA --method all --variants none
+--json FILE`` for one data set (a source).  A frame's event is that its mask is right
+(:data:`~bendpath_ros.core.mask_calibration.MASK_EVENT_IOU`): a path IoU of at least that
+much where the truth has path pixels, no path pixel where it has none.
+
+Frames held out of the fit: the held-out sequences of a data set that has sequences (its
+records' ``held_out``, as ``mask_robustness`` splits ycor-dev), every frame whose id
+contains one of the ``--holdout`` texts (``_0003_``: slope-dev's third seed), and every
+frame of a ``--holdout-file``.  The fit, per method, is an isotonic regression (pool
+adjacent violators) of the event on the confidence over the other frames, each source
+carrying the same total weight, each block's rate pulled towards the pooled rate by one
+frame's weight (no block says 0 or 1 from a handful of frames); the knots are the blocks'
+mean confidences.  ``--fit`` writes them to ``core/_mask_calibration_table.py``; without it
+the current table is checked.  The command prints, per method, the reliability table of
+the raw confidence and of the probability (bin -> fraction right, count) and the Brier
+score, on the fitted and on the held-out frames.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pprint
+from pathlib import Path
+
+import numpy as np
+
+from bendpath_ros.core.mask_calibration import MASK_EVENT_IOU, mask_probability
+
+TABLE_FILE = Path(__file__).resolve().parents[1] / 'core' / '_mask_calibration_table.py'
+BINS = (0.0, 0.3, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+
+
+def frame_samples(data: dict, method: str, source: str, holdout: tuple[str, ...] = (),
+                  held_out_file: bool = False) -> list[dict]:
+    """Return ``{source, id, confidence, right, held_out}`` per frame of one records file."""
+    sequences = len(set(data.get('sequence') or [0]))
+    flags = data.get('held_out') or [False] * len(data['records'])
+    out = []
+    for rec, flag in zip(data['records'], flags, strict=False):
+        if method not in rec['confidence'] or method not in rec['orig']:
+            continue
+        tp, fp, fn, _ = rec['orig'][method]['path']
+        if tp + fn == 0:
+            right = fp == 0                       # no path in the truth: right when empty
+        else:
+            right = tp / (tp + fp + fn) >= MASK_EVENT_IOU
+        held = (held_out_file or (sequences > 1 and bool(flag))
+                or any(text in rec['id'] for text in holdout))
+        out.append({'source': source, 'id': rec['id'],
+                    'confidence': float(rec['confidence'][method]), 'right': bool(right),
+                    'held_out': held})
+    return out
+
+
+def isotonic_knots(x: np.ndarray, y: np.ndarray, w: np.ndarray, prior: float
+                   ) -> tuple[list[float], list[float]]:
+    """Weighted pool-adjacent-violators fit of ``y`` on ``x``; ``(knot x, knot rate)``.
+
+    Each block's rate is ``(sum w y + prior * m) / (sum w + m)`` with ``m`` the mean
+    weight of one frame (one frame's worth of pull towards ``prior``).
+    """
+    m = float(w.mean())
+    # frames of one confidence form one block from the start (ties: many frames score 0)
+    xs, inverse = np.unique(x, return_inverse=True)
+    sw = np.bincount(inverse, weights=w)
+    swy = np.bincount(inverse, weights=w * y.astype(float))
+    blocks: list[list[float]] = []          # [sum w, sum w y, sum w x]
+    for xi, wi, wyi in zip(xs, sw, swy, strict=True):
+        blocks.append([wi, wyi, wi * xi])
+        while len(blocks) > 1 and (blocks[-2][1] / blocks[-2][0]
+                                   >= blocks[-1][1] / blocks[-1][0]):
+            b = blocks.pop()
+            blocks[-1] = [blocks[-1][i] + b[i] for i in range(3)]
+    knots_x = [b[2] / b[0] for b in blocks]
+    knots_p = [(b[1] + prior * m) / (b[0] + m) for b in blocks]
+    return [float(v) for v in knots_x], [float(v) for v in np.maximum.accumulate(knots_p)]
+
+
+def fit_method(samples: list[dict]) -> dict:
+    """Fit one method's map on the samples not held out (each source the same weight)."""
+    fit = [s for s in samples if not s['held_out']]
+    sources = sorted({s['source'] for s in fit})
+    n = {src: sum(s['source'] == src for s in fit) for src in sources}
+    w = np.array([len(fit) / (len(sources) * n[s['source']]) for s in fit])
+    x = np.array([s['confidence'] for s in fit])
+    y = np.array([s['right'] for s in fit])
+    prior = float(np.sum(w * y) / np.sum(w))
+    kx, kp = isotonic_knots(x, y, w, prior)
+    return {'confidence': [round(v, 4) for v in kx], 'probability': [round(v, 4) for v in kp],
+            'frames': len(fit), 'sources': sources}
+
+
+def reliability_rows(p: np.ndarray, right: np.ndarray) -> str:
+    """``bin: fraction right (count)`` over :data:`BINS`."""
+    parts = []
+    for lo, hi in zip(BINS[:-1], BINS[1:], strict=True):
+        m = (p >= lo) & ((p < hi) if hi < 1.0 else (p <= hi))
+        parts.append(f'{lo:.1f}-{hi:.1f}: ' + (f'{right[m].mean():.2f} ({int(m.sum())})'
+                                                if m.any() else 'n/a (0)'))
+    return ', '.join(parts)
+
+
+def report(samples: list[dict], method: str) -> str:
+    """Reliability of the raw confidence and of the probability, per split and source."""
+    lines = []
+    for held in (False, True):
+        for src in sorted({s['source'] for s in samples}):
+            rows = [s for s in samples if s['held_out'] == held and s['source'] == src]
+            if not rows:
+                continue
+            c = np.array([s['confidence'] for s in rows])
+            right = np.array([s['right'] for s in rows])
+            p = np.array([mask_probability(method, v) for v in c])
+            name = f"{method}, {src}, {'held out' if held else 'fitted'} ({len(rows)} frames, " \
+                   f'{right.mean():.2f} right)'
+            lines.append(f'{name}\n  raw confidence: {reliability_rows(c, right)}; '
+                         f'Brier {np.mean((c - right) ** 2):.3f}')
+            if np.all(np.isfinite(p)):
+                lines.append(f'  probability:    {reliability_rows(p, right)}; '
+                             f'Brier {np.mean((p - right) ** 2):.3f}')
+    return '\n'.join(lines)
+
+
+def write_table(methods: dict) -> None:
+    """Write ``core/_mask_calibration_table.py`` with the fitted maps."""
+    TABLE_FILE.write_text(
+        '"""Fitted by ``python -m bendpath_ros.evaluation.mask_calibration --fit``; do not edit.'
+        '\n\nOne map per method from the mask confidence to the probability that the mask is'
+        '\nright (``core.mask_calibration``): knots ``confidence`` -> ``probability``.\n"""\n\n'
+        'TABLE = ' + pprint.pformat({'event_iou': MASK_EVENT_IOU, 'methods': methods},
+                                    width=88, sort_dicts=True) + '\n')
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Check the shipped maps (or fit and write them, ``--fit``) and print the tables."""
+    parser = argparse.ArgumentParser(prog='python -m bendpath_ros.evaluation.mask_calibration',
+                                     description=__doc__.split('\n\n')[0])
+    parser.add_argument('files', nargs='+', metavar='FILE',
+                        help='mask_robustness --json records, one data set each')
+    parser.add_argument('--holdout', nargs='*', default=[], metavar='TEXT',
+                        help='frames whose id contains TEXT are held out of the fit')
+    parser.add_argument('--holdout-file', nargs='*', default=[], metavar='FILE',
+                        help='records files held out of the fit entirely')
+    parser.add_argument('--methods', default='auto,forest,bending',
+                        help='comma-separated methods (default auto,forest,bending)')
+    parser.add_argument('--fit', action='store_true', help='write the fitted table')
+    args = parser.parse_args(argv)
+    files = [(f, False) for f in args.files] + [(f, True) for f in args.holdout_file]
+    data = {f: json.loads(Path(f).read_text()) for f, _ in files}
+    methods = [m for m in args.methods.split(',') if m]
+    fitted = {}
+    by_method = {}
+    for method in methods:
+        samples = []
+        for f, held in files:
+            samples += frame_samples(data[f], method, Path(f).stem, tuple(args.holdout), held)
+        if not samples:
+            continue
+        by_method[method] = samples
+        fitted[method] = fit_method(samples)
+    if args.fit:
+        write_table(fitted)
+        import importlib
+
+        import bendpath_ros.core._mask_calibration_table as table_module
+        import bendpath_ros.core.mask_calibration as calibration
+        importlib.reload(table_module)
+        importlib.reload(calibration)
+        globals()['mask_probability'] = calibration.mask_probability
+        print(f'wrote {TABLE_FILE}')
+    for method, samples in by_method.items():
+        print(report(samples, method))
+        print()
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
