@@ -649,8 +649,8 @@ def _bending_frame(image: np.ndarray, config: PipelineConfig,
     front of the camera (:func:`~bendpath_ros.core.path_outline.seeded_outline`) takes its
     colour and its near edges from the visible ground above it, never from it.
     """
-    if timer is None:
-        timer = _Timer()
+    timer = timer or _Timer()
+    if start is None:               # (also an image below 4x4 pixels: None again, at once)
         start = _frame_start(image, config, None, timer)
     shape = (int(image.shape[0]), int(image.shape[1]))
     if start is None:
