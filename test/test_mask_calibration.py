@@ -75,3 +75,19 @@ def test_every_source_weighs_the_same_whatever_its_frame_count():
     assert fit['confidence'] == [0.5]
     assert fit['probability'][0] == pytest.approx(0.5, abs=0.01)
     assert fit['sources'] == ['A', 'B'] and fit['frames'] == 100
+
+
+def test_the_command_reports_fitted_and_held_out_frames_without_writing(tmp_path, capsys):
+    import json
+
+    from bendpath_ros.evaluation.mask_calibration import TABLE_FILE, main
+    before = TABLE_FILE.read_text()
+    good = [(f'f{i:03d}', 0.2 + 0.006 * i, (80, 10, 10, 900)) for i in range(100)]
+    (tmp_path / 'one.json').write_text(json.dumps(_records(good)))
+    (tmp_path / 'two.json').write_text(json.dumps(_records(good[:20])))
+    assert main([str(tmp_path / 'one.json'), '--holdout-file', str(tmp_path / 'two.json'),
+                 '--holdout', 'f09', '--methods', 'auto']) == 0
+    out = capsys.readouterr().out
+    assert 'auto, one, fitted (90 frames, 1.00 right)' in out
+    assert 'auto, one, held out (10 frames' in out and 'auto, two, held out (20 frames' in out
+    assert TABLE_FILE.read_text() == before

@@ -30,10 +30,12 @@ __all__ = ['MASK_EVENT_IOU', 'mask_probability']
 MASK_EVENT_IOU = float(TABLE['event_iou'])
 
 
-def mask_probability(method: str, confidence: float) -> float:
+def mask_probability(method: str, confidence: float, table: dict | None = None) -> float:
     """Return the probability that ``method``'s mask of a frame with ``confidence`` is right.
 
-    NaN for a method without a fitted map or a non-finite confidence.
+    NaN for a method without a fitted map or a non-finite confidence.  ``table``: the
+    ``methods`` part of a table of the shape of :data:`~._mask_calibration_table.TABLE`
+    (default the shipped one).
 
     Examples
     --------
@@ -43,7 +45,7 @@ def mask_probability(method: str, confidence: float) -> float:
     >>> math.isnan(mask_probability('no such method', 0.5))
     True
     """
-    table = TABLE['methods'].get(method)
+    table = (TABLE['methods'] if table is None else table).get(method)
     if table is None or confidence is None or not math.isfinite(float(confidence)):
         return float('nan')
     return float(np.interp(float(confidence), table['confidence'], table['probability']))

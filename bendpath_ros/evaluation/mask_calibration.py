@@ -105,8 +105,11 @@ def reliability_rows(p: np.ndarray, right: np.ndarray) -> str:
     return ', '.join(parts)
 
 
-def report(samples: list[dict], method: str) -> str:
-    """Reliability of the raw confidence and of the probability, per split and source."""
+def report(samples: list[dict], method: str, table: dict | None = None) -> str:
+    """Reliability of the raw confidence and of the probability, per split and source.
+
+    ``table``: the maps to read the probability from (default the shipped ones).
+    """
     lines = []
     for held in (False, True):
         for src in sorted({s['source'] for s in samples}):
@@ -115,7 +118,7 @@ def report(samples: list[dict], method: str) -> str:
                 continue
             c = np.array([s['confidence'] for s in rows])
             right = np.array([s['right'] for s in rows])
-            p = np.array([mask_probability(method, v) for v in c])
+            p = np.array([mask_probability(method, v, table) for v in c])
             name = f"{method}, {src}, {'held out' if held else 'fitted'} ({len(rows)} frames, " \
                    f'{right.mean():.2f} right)'
             lines.append(f'{name}\n  raw confidence: {reliability_rows(c, right)}; '
@@ -163,18 +166,13 @@ def main(argv: list[str] | None = None) -> int:
             continue
         by_method[method] = samples
         fitted[method] = fit_method(samples)
+    table = None
     if args.fit:
         write_table(fitted)
-        import importlib
-
-        import bendpath_ros.core._mask_calibration_table as table_module
-        import bendpath_ros.core.mask_calibration as calibration
-        importlib.reload(table_module)
-        importlib.reload(calibration)
-        globals()['mask_probability'] = calibration.mask_probability
+        table = fitted
         print(f'wrote {TABLE_FILE}')
     for method, samples in by_method.items():
-        print(report(samples, method))
+        print(report(samples, method, table))
         print()
     return 0
 
