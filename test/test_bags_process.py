@@ -339,7 +339,7 @@ def _hooded_looping_bag(path):
 
 def _rows_without_timings(csv_path):
     keep = ('index', 'stamp_ns', 'slope_rad', 'confidence', 'raw_slope_rad', 'motion',
-            'advised_speed', 'healthy', 'reason', 'focal_px', 'error')
+            'advised_speed', 'healthy', 'reason', 'focal_px', 'mask_confidence', 'error')
     return [{k: row[k] for k in keep} for row in csv.DictReader(open(csv_path))]
 
 
@@ -371,7 +371,7 @@ def test_jobs_must_be_a_positive_integer():
 def test_no_mask_writes_the_same_slopes_and_advice_without_the_mask(drive, tmp_path):
     # the frames run the slope method (bending for auto): slopes and advice are auto's
     full, lean = tmp_path / 'full', tmp_path / 'lean'
-    process_bag(drive, full, STAMPED)
+    whole = process_bag(drive, full, STAMPED)
     summary = process_bag(drive, lean, replace(STAMPED, mask=False))
     a, b = read_topics(full), read_topics(lean)
     assert {'/bendpath/mask', '/bendpath/surfaces'} <= set(a)
@@ -381,3 +381,7 @@ def test_no_mask_writes_the_same_slopes_and_advice_without_the_mask(drive, tmp_p
     assert summary.frames == FRAMES
     rows = list(csv.DictReader(summary.csv.open()))
     assert not any(k.startswith('forest.') and rows[0][k] for k in rows[0])
+    # no mask, no mask confidence; the full run has one per frame, a probability
+    assert all(row['mask_confidence'] == '' for row in rows)
+    full_rows = list(csv.DictReader(whole.csv.open()))
+    assert all(0.0 <= float(row['mask_confidence']) <= 1.0 for row in full_rows)

@@ -42,7 +42,10 @@ The per-frame CSV has one row per input message (a malformed image gets a row wi
 ``error`` and no outputs, as the live node skips it):
 
 ``index, stamp_ns, slope_rad, confidence, raw_slope_rad, motion, advised_speed,
-healthy, reason, processing_ms, total_ms, focal_px`` (empty: uncalibrated), stage timings
+healthy, reason, processing_ms, total_ms, focal_px`` (empty: uncalibrated),
+``mask_confidence`` (the measured probability that the frame's own path mask is right,
+:func:`~bendpath_ros.core.mask_calibration.mask_probability`; empty with ``--no-mask``,
+whose frames make no mask to publish), stage timings
 (ms, one column ``<stage>_ms`` per pipeline stage named in any frame's
 SceneUnderstanding.timings_ms, empty where a frame had no such stage), ``error``
 """
@@ -67,7 +70,8 @@ from bendpath_ros.bags.writer import BagWriter
 
 #: Fixed leading CSV columns (stage timing columns and ``error`` follow).
 CSV_FIELDS = ('index', 'stamp_ns', 'slope_rad', 'confidence', 'raw_slope_rad', 'motion',
-              'advised_speed', 'healthy', 'reason', 'processing_ms', 'total_ms', 'focal_px')
+              'advised_speed', 'healthy', 'reason', 'processing_ms', 'total_ms', 'focal_px',
+              'mask_confidence')
 
 
 @dataclass(frozen=True)
@@ -397,6 +401,7 @@ def process_bag(bag_path: str | Path, out: str | Path,
     from rclpy.serialization import deserialize_message
 
     from bendpath_ros.core.fusion import slope_method
+    from bendpath_ros.core.mask_calibration import mask_probability
     from bendpath_ros.core.session import PerceptionSession
     from bendpath_ros.messages.camera_info import focal_source, with_focal
     from bendpath_ros.messages.image_codec import (
@@ -459,7 +464,10 @@ def process_bag(bag_path: str | Path, out: str | Path,
                          raw_slope_rad=result.scene.slope_rad, motion=advice.motion,
                          advised_speed=advice.speed, healthy=advice.healthy,
                          reason=advice.reason, processing_ms=result.processing_ms,
-                         total_ms=(time.perf_counter() - frame.t0) * 1e3)
+                         total_ms=(time.perf_counter() - frame.t0) * 1e3,
+                         mask_confidence=(mask_probability(result.scene.method,
+                                                           result.scene.confidence)
+                                          if options.mask else None))
         table.row(frame.row, dict(result.scene.timings_ms))
 
     def drain(keep: int = 0) -> None:
