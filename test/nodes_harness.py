@@ -28,7 +28,10 @@ def ros_env(tmp_path: Path, domain: int) -> dict[str, str]:
     env = dict(os.environ)
     env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_LOG_DIR=str(tmp_path / 'ros_log'), OMP_NUM_THREADS='1',
-               RCUTILS_COLORIZED_OUTPUT='0', PYTHONUNBUFFERED='1')
+               RCUTILS_COLORIZED_OUTPUT='0', PYTHONUNBUFFERED='1',
+               # a node that hangs is sent SIGABRT (NodeProcess.interrupt): its threads'
+               # stacks then go to its log
+               PYTHONFAULTHANDLER='1')
     env.pop('ROS_LOCALHOST_ONLY', None)
     for key in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR'):
         os.environ[key] = env[key]
@@ -64,11 +67,26 @@ class NodeProcess:
         return self.log_path.read_text()
 
     def interrupt(self, timeout: float = 20.0) -> int:
-        """Send SIGINT and return the exit status."""
+        """Send SIGINT and return the exit status.
+
+        A node still running after ``timeout`` seconds is sent SIGABRT, which makes the
+        interpreter's fault handler write every thread's stack to the log, and the test
+        fails with the end of that log (what the node was waiting for).
+        """
         if self.alive():
             self.proc.send_signal(signal.SIGINT)
         try:
-            return self.proc.wait(timeout)
+            try:
+                return self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.send_signal(signal.SIGABRT)
+                try:
+                    self.proc.wait(5.0)
+                except subprocess.TimeoutExpired:
+                    pass
+                raise AssertionError(f'the node did not exit within {timeout:.0f} s of '
+                                     f'SIGINT; its log ends:\n{self.output()[-6000:]}'
+                                     ) from None
         finally:
             self.close()
 
