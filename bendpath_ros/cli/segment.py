@@ -23,6 +23,8 @@ from a second viewpoint).  With --json FILE also {"<stem>": {"slope": G in radia
 null, "motion": "brake" | "accelerate" | "maintain" | null, "confidence": 0..1,
 "surfaces": [...], "slope_source": ...}}: the dominant sloping gradient (positive =
 uphill ahead), the Table 3 motion of that single image and the stage that decided it,
+"mask_confidence", the measured probability that the path mask is right (path IoU >= 0.5,
+or empty where no path is seen; "mask_score" the method's own score it is read from),
 and "focal_px", the focal length used (null: uncalibrated).  Without --focal or
 --camera-info everything runs without camera intrinsics; with them the slope stages use
 the camera's focal length (a --camera-info fx is scaled to each image's width).
