@@ -91,3 +91,12 @@ def test_the_command_reports_fitted_and_held_out_frames_without_writing(tmp_path
     assert 'auto, one, fitted (90 frames, 1.00 right)' in out
     assert 'auto, one, held out (10 frames' in out and 'auto, two, held out (20 frames' in out
     assert TABLE_FILE.read_text() == before
+
+
+def test_a_camera_variation_is_scored_from_its_own_masks_and_scores():
+    data = _records([('f000', 0.9, (60, 20, 20, 900))])
+    data['records'][0]['variants'] = {'hood cut 15%': {'auto': {
+        'confidence': 0.2, 'path': [[10, 80, 10, 900], [60, 20, 20, 900]]}}}
+    (row,) = frame_samples(data, 'auto', 'set', variant='hood cut 15%')
+    assert row['confidence'] == 0.2 and row['right'] is False      # IoU 0.1 on the cut frame
+    assert frame_samples(data, 'auto', 'set', variant='roll +5') == []

@@ -17,7 +17,10 @@ frame's weight (no block says 0 or 1 from a handful of frames); the knots are th
 mean confidences.  ``--fit`` writes them to ``core/_mask_calibration_table.py``; without it
 the current table is checked.  The command prints, per method, the reliability table of
 the raw confidence and of the probability (bin -> fraction right, count) and the Brier
-score, on the fitted and on the held-out frames.
+score, on the fitted and on the held-out frames.  ``--variant NAME`` checks the table on
+the frames of one camera variation instead (records of ``mask_robustness --variants``,
+each mask scored on the pixels the variation keeps): the probability must hold for
+cameras and mounts the fit did not see.
 """
 
 from __future__ import annotations
@@ -36,24 +39,33 @@ BINS = (0.0, 0.3, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
 
 
 def frame_samples(data: dict, method: str, source: str, holdout: tuple[str, ...] = (),
-                  held_out_file: bool = False) -> list[dict]:
-    """Return ``{source, id, confidence, right, held_out}`` per frame of one records file."""
+                  held_out_file: bool = False, variant: str | None = None) -> list[dict]:
+    """Return ``{source, id, confidence, right, held_out}`` per frame of one records file.
+
+    ``variant``: the frames of that camera variation (``mask_robustness --variants``)
+    instead of the frames as they are: its masks, scored on the pixels it keeps.
+    """
     sequences = len(set(data.get('sequence') or [0]))
     flags = data.get('held_out') or [False] * len(data['records'])
     out = []
     for rec, flag in zip(data['records'], flags, strict=False):
-        if method not in rec['confidence'] or method not in rec['orig']:
+        if variant is not None:
+            got = rec.get('variants', {}).get(variant, {}).get(method)
+            if got is None or 'confidence' not in got:
+                continue
+            confidence, (tp, fp, fn, _) = got['confidence'], got['path'][0]
+        elif method in rec['confidence'] and method in rec['orig']:
+            confidence, (tp, fp, fn, _) = rec['confidence'][method], rec['orig'][method]['path']
+        else:
             continue
-        tp, fp, fn, _ = rec['orig'][method]['path']
         if tp + fn == 0:
             right = fp == 0                       # no path in the truth: right when empty
         else:
             right = tp / (tp + fp + fn) >= MASK_EVENT_IOU
         held = (held_out_file or (sequences > 1 and bool(flag))
                 or any(text in rec['id'] for text in holdout))
-        out.append({'source': source, 'id': rec['id'],
-                    'confidence': float(rec['confidence'][method]), 'right': bool(right),
-                    'held_out': held})
+        out.append({'source': source, 'id': rec['id'], 'confidence': float(confidence),
+                    'right': bool(right), 'held_out': held})
     return out
 
 
@@ -152,6 +164,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--methods', default='auto,forest,bending',
                         help='comma-separated methods (default auto,forest,bending)')
     parser.add_argument('--fit', action='store_true', help='write the fitted table')
+    parser.add_argument('--variant', metavar='NAME',
+                        help="score the frames of this camera variation (e.g. 'hood cut 15%%',"
+                             ' recorded by mask_robustness --variants) instead; no fit')
     args = parser.parse_args(argv)
     files = [(f, False) for f in args.files] + [(f, True) for f in args.holdout_file]
     data = {f: json.loads(Path(f).read_text()) for f, _ in files}
@@ -161,12 +176,15 @@ def main(argv: list[str] | None = None) -> int:
     for method in methods:
         samples = []
         for f, held in files:
-            samples += frame_samples(data[f], method, Path(f).stem, tuple(args.holdout), held)
+            samples += frame_samples(data[f], method, Path(f).stem, tuple(args.holdout), held,
+                                     args.variant)
         if not samples:
             continue
         by_method[method] = samples
         fitted[method] = fit_method(samples)
     table = None
+    if args.fit and args.variant:
+        parser.error('--fit fits the frames as they are; it takes no --variant')
     if args.fit:
         write_table(fitted)
         table = fitted

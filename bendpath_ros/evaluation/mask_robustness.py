@@ -291,6 +291,7 @@ def _record(i: int, streams: dict | None = None, stamp: float = 0.0) -> dict:
             p_v = _path(np.asarray(r.mask))
             p_ref = label_fn(preds[n]) > 0
             rv[n] = {'flagged': not bool(p_v.any()), 'ms': ms_v[n],
+                     'confidence': float(r.confidence),
                      **{cs: [_c(p_v, tv[cs], ign), _c(p_ref, tv[cs], ign)]
                         for cs in CLASS_SETS}}
         vshape = img_v.shape[:2]
