@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import math
 import subprocess
 import sys
 import tempfile
@@ -113,9 +112,8 @@ def _jsonable(s: dict) -> dict:
 
 
 def _print_reliability(name: str, table) -> None:
-    print(f'\nreliability, {name}: ' + ', '.join(
-        f"{lo:.1f}-{hi:.1f}: {'n/a' if math.isnan(frac) else f'{frac:.2f}'} ({n})"
-        for lo, hi, n, frac in table))
+    from bendpath_ros.evaluation.slope_sets import format_reliability
+    print(f'\nreliability, {name}: ' + format_reliability(table))
 
 
 def _by_source(records: list[dict]) -> None:

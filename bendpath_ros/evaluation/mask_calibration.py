@@ -33,9 +33,9 @@ from pathlib import Path
 import numpy as np
 
 from bendpath_ros.core.mask_calibration import MASK_EVENT_IOU, mask_probability
+from bendpath_ros.evaluation.slope_sets import format_reliability, reliability_table
 
 TABLE_FILE = Path(__file__).resolve().parents[1] / 'core' / '_mask_calibration_table.py'
-BINS = (0.0, 0.3, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
 
 
 def frame_samples(data: dict, method: str, source: str, holdout: tuple[str, ...] = (),
@@ -108,13 +108,8 @@ def fit_method(samples: list[dict]) -> dict:
 
 
 def reliability_rows(p: np.ndarray, right: np.ndarray) -> str:
-    """``bin: fraction right (count)`` over :data:`BINS`."""
-    parts = []
-    for lo, hi in zip(BINS[:-1], BINS[1:], strict=True):
-        m = (p >= lo) & ((p < hi) if hi < 1.0 else (p <= hi))
-        parts.append(f'{lo:.1f}-{hi:.1f}: ' + (f'{right[m].mean():.2f} ({int(m.sum())})'
-                                                if m.any() else 'n/a (0)'))
-    return ', '.join(parts)
+    """``bin: fraction right (count)`` over the bins of the slope's reliability table."""
+    return format_reliability(reliability_table(p, right))
 
 
 def report(samples: list[dict], method: str, table: dict | None = None) -> str:

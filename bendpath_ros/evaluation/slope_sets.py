@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ['SlopeFrame', 'open_slope_set', 'truth_motion', 'evaluate_frames', 'score',
-           'reliability_table', 'RANGES_DEG', 'format_score']
+           'reliability_table', 'format_reliability', 'RANGES_DEG', 'format_score']
 
 #: Ranges of the true |slope| (deg) for the median error table.
 RANGES_DEG = ((3.0, 6.0), (6.0, 9.0), (9.0, 90.0))
@@ -177,6 +177,12 @@ def reliability_table(conf: np.ndarray, right: np.ndarray,
         rows.append((float(lo), float(min(hi, 1.0)), n,
                      float(right[sel].mean()) if n else float('nan')))
     return rows
+
+
+def format_reliability(table: Sequence[tuple[float, float, int, float]]) -> str:
+    """``lo-hi: fraction right (count)`` per bin of :func:`reliability_table`, one line."""
+    return ', '.join(f"{lo:.1f}-{hi:.1f}: {'n/a' if math.isnan(frac) else f'{frac:.2f}'} ({n})"
+                     for lo, hi, n, frac in table)
 
 
 def score(records: Sequence[dict], min_confidence: float = 0.3) -> dict:
