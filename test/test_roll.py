@@ -22,6 +22,7 @@ from bendpath_ros.core.roll import (
     map_back,
     roll_to_correct,
     rotate_image,
+    rotate_segments,
     vertical_lean_deg,
 )
 from bendpath_ros.core.slope import motion_for_slope
@@ -114,6 +115,56 @@ def test_map_back_undoes_the_levelling():
     assert rotate_image(mask, level, nearest=True).dtype == np.uint8
 
 
+def test_rotated_segments_are_turned_and_cut_at_the_frame():
+    """A rotation about the centre keeps lengths; what leaves the frame is cut at its edge."""
+    h, w = SHAPE
+    level = level_rotation(SHAPE, 10.0)
+    centre = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+    inside = np.array([[300.0, 220.0, 340.0, 260.0]])            # near the centre: stays whole
+    out = rotate_segments(inside, level, SHAPE)
+    assert out.shape == (1, 4)
+    np.testing.assert_allclose(np.hypot(*(out[0, 2:] - out[0, :2])), math.hypot(40, 40))
+    np.testing.assert_allclose(out[0, :2], level[:, :2] @ inside[0, :2] + level[:, 2])
+    # a horizontal line through the centre across the whole width: turned by 10 degrees
+    # it leaves the frame at the side edges, so its ends lie on x = 0 and x = W - 1
+    across = np.array([[-200.0, centre[1], w + 200.0, centre[1]]])
+    cut = rotate_segments(across, level, SHAPE)[0]
+    np.testing.assert_allclose(sorted([cut[0], cut[2]]), [0.0, w - 1], atol=1e-9)
+    turned = math.degrees(math.atan2(cut[3] - cut[1], cut[2] - cut[0]))
+    assert abs(abs(turned) - 10.0) < 1e-6
+    # wholly outside after the turn, or cut shorter than min_length: dropped
+    far = np.array([[-500.0, -500.0, -400.0, -450.0]])
+    assert rotate_segments(far, level, SHAPE).shape == (0, 4)
+    corner = np.array([[w - 1.0, 0.0, w + 50.0, -50.0]])         # only its first end inside
+    assert rotate_segments(corner, level_rotation(SHAPE, 0.0), SHAPE, min_length=8.0).shape \
+        == (0, 4)
+    both = rotate_segments(np.vstack([inside, across]), level, SHAPE)
+    lengths = np.hypot(both[:, 2] - both[:, 0], both[:, 3] - both[:, 1])
+    assert np.all(np.diff(lengths) <= 0)                          # longest first
+
+
+def test_turned_segments_match_a_detection_on_the_levelled_frame():
+    """The turned segments lie on the edges a detection on the levelled image finds."""
+    from bendpath_ros.core.lines import detect_segments
+    cfg = PipelineConfig()
+    image = render_scene(replace(random_spec(7009), roll_rad=0.1)).image
+    level = level_rotation(image.shape[:2], math.degrees(0.1))
+    turned = rotate_segments(detect_segments(image, cfg.lines), level, image.shape[:2])
+    found = detect_segments(rotate_image(image, level), cfg.lines)[:20]
+    # distance of each detected segment's two ends from the nearest turned segment's line,
+    # among turned segments within 2 degrees of its direction
+    def direction(s):
+        return np.arctan2(s[:, 3] - s[:, 1], s[:, 2] - s[:, 0]) % np.pi
+    dang = np.abs(direction(found)[:, None] - direction(turned)[None, :])
+    dang = np.minimum(dang, np.pi - dang)
+    d = turned[:, 2:] - turned[:, :2]
+    n = np.stack([-d[:, 1], d[:, 0]], 1) / np.hypot(d[:, 0], d[:, 1])[:, None]
+    off = [np.abs(((found[:, None, 2 * k:2 * k + 2] - turned[None, :, :2]) * n[None]).sum(-1))
+           for k in (0, 1)]
+    dist = np.where(dang < math.radians(2.0), np.maximum(off[0], off[1]), np.inf).min(axis=1)
+    assert np.mean(dist < 1.0) >= 0.9
+
+
 @pytest.mark.parametrize('roll_rad', [0.1, -0.1])
 def test_a_rolled_camera_is_levelled_and_reads_the_scene_slope(roll_rad):
     spec = replace(random_spec(7009), roll_rad=roll_rad)
@@ -130,7 +181,8 @@ def test_a_rolled_frame_runs_the_stages_after_its_vanishing_points_once(monkeypa
     """The later stages of a rolled frame run on the levelled frame alone.
 
     The roll needs the segments and vanishing points only: the angle projections and the
-    seeded outline's colour model run once, the segments are detected on each frame once.
+    seeded outline's colour model run once, and the segments are detected once (the
+    levelled frame's are the rolled frame's, turned).
     """
     from bendpath_ros.core import path_outline, pipeline
     calls = {'lines': 0, 'angles': 0, 'seed': 0}
@@ -149,7 +201,7 @@ def test_a_rolled_frame_runs_the_stages_after_its_vanishing_points_once(monkeypa
     image = render_scene(replace(random_spec(7009), roll_rad=0.1)).image
     result = understand_bending(image, PipelineConfig())
     assert 'roll_deg' in result.details
-    assert calls['lines'] == 2 and calls['angles'] == 1 and calls['seed'] <= 1
+    assert calls['lines'] == 1 and calls['angles'] == 1 and calls['seed'] <= 1
     calls.update(lines=0, angles=0)
     upright = understand_bending(render_scene(random_spec(7009)).image, PipelineConfig())
     assert 'roll_deg' not in upright.details

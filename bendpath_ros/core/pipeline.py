@@ -80,6 +80,7 @@ from bendpath_ros.core.roll import (
     map_back,
     roll_to_correct,
     rotate_image,
+    rotate_segments,
 )
 from bendpath_ros.core.skyline import SkylineConfig, SkylineSlope, skyline_slope
 from bendpath_ros.core.slope import (
@@ -582,8 +583,10 @@ def understand_bending(image: np.ndarray, config: PipelineConfig,
     frame levelled by that roll and its result is mapped back to the camera's frame: the
     row-based slope stages need image rows across the path.  The roll needs only the
     frame's segments and vanishing points (:func:`_frame_start`), so the stages after them
-    run once, on the frame they answer for.  ``details['roll_deg']`` then holds the roll
-    and ``timings_ms['roll']`` the segments and vanishing points of the rolled frame.
+    run once, on the frame they answer for, and the levelled frame's segments are the
+    rolled frame's turned with it (:func:`_levelled_start`), not a second detection.
+    ``details['roll_deg']`` then holds the roll and ``timings_ms['roll']`` the segments
+    and vanishing points of the rolled frame (with the rotations).
     """
     timer = _Timer()
     start = _frame_start(image, config, segments, timer)
@@ -591,18 +594,20 @@ def understand_bending(image: np.ndarray, config: PipelineConfig,
         start.vanishing, start.segments, start.shape, config.roll)
     if roll is None:
         return _bending_frame(image, config, exclude=exclude, start=start, timer=timer)
-    first_ms = float(sum(timer.ms.values()))
-    timer = _Timer()
+    t0 = time.perf_counter()
     level = level_rotation(start.shape, roll)
     levelled_image = rotate_image(image, level)
     levelled_exclude = None if exclude is None else rotate_image(
         np.asarray(exclude, np.uint8), level, nearest=True).astype(bool)
-    timer.lap('rotate')
-    levelled = _bending_frame(levelled_image, config, exclude=levelled_exclude)
-    timer.lap('levelled')
+    rotate_ms = (time.perf_counter() - t0) * 1e3
+    level_timer = _Timer()
+    levelled = _bending_frame(levelled_image, config, exclude=levelled_exclude,
+                              start=_levelled_start(start, level, config, level_timer),
+                              timer=level_timer)
+    t0 = time.perf_counter()
     out = map_back(levelled, cv2.invertAffineTransform(level), roll)
-    timer.lap('map_back')
-    extra = timer.ms['rotate'] + timer.ms['map_back']   # the levelled pass has its own
+    extra = rotate_ms + (time.perf_counter() - t0) * 1e3   # the levelled pass has its own
+    first_ms = float(sum(timer.ms.values()))
     return replace(out, timings_ms={'roll': first_ms + extra, **levelled.timings_ms})
 
 
@@ -636,6 +641,25 @@ def _frame_start(image: np.ndarray, config: PipelineConfig, segments: np.ndarray
     van = estimate_vanishing_points(seg, shape, config.vanishing)
     timer.lap('vanishing')
     return _FrameStart(shape, seg, van)
+
+
+def _levelled_start(start: _FrameStart, level: np.ndarray, config: PipelineConfig,
+                    timer: _Timer) -> _FrameStart:
+    """Return the levelled frame's segments and vanishing points from the rolled frame's.
+
+    The segments are turned with the frame and clipped to it
+    (:func:`~bendpath_ros.core.roll.rotate_segments`; timed as ``lines``) instead of
+    detected again on the resampled image; the vanishing points are estimated again on
+    them, since the estimator's preference for an upright VP3 and its roles (VP3 the most
+    vertical, MVP the closest to the centre) are those of the levelled frame.
+    """
+    seg = rotate_segments(start.segments, level, start.shape, config.lines.min_length)
+    timer.lap('lines')
+    if seg.shape[0] < 2:
+        return _FrameStart(start.shape, seg, None)
+    van = estimate_vanishing_points(seg, start.shape, config.vanishing)
+    timer.lap('vanishing')
+    return _FrameStart(start.shape, seg, van)
 
 
 def _bending_frame(image: np.ndarray, config: PipelineConfig,

@@ -33,7 +33,7 @@ from bendpath_ros.core.lines import normalize_points
 from bendpath_ros.core.types import SceneUnderstanding, Surface, VanishingPoints
 
 __all__ = ['RollConfig', 'camera_roll_deg', 'vertical_lean_deg', 'roll_to_correct',
-           'level_rotation', 'rotate_image', 'map_back']
+           'level_rotation', 'rotate_image', 'rotate_segments', 'map_back']
 
 
 @dataclass(frozen=True)
@@ -137,6 +137,37 @@ def rotate_image(image: np.ndarray, affine: np.ndarray, nearest: bool = False) -
                               borderValue=0)
     return cv2.warpAffine(np.ascontiguousarray(image), affine, (w, h), flags=cv2.INTER_LINEAR,
                           borderMode=cv2.BORDER_REPLICATE)
+
+
+def rotate_segments(segments: np.ndarray, affine: np.ndarray, shape: tuple[int, int],
+                    min_length: float = 0.0) -> np.ndarray:
+    """Map segments by ``affine`` and clip them to the frame ``shape`` (H, W).
+
+    The levelled frame's segments are the rolled frame's segments turned with it: a
+    straight edge stays straight and keeps its sub-pixel position under a rotation, so
+    they need no second detection on the resampled image (which would also find the
+    streaks that the repeated border draws into the corners the rotation uncovers).
+    Each segment is cut to the pixel rectangle ``[0, W-1] x [0, H-1]`` (Liang-Barsky,
+    vectorised); what is left shorter than ``min_length`` (or nothing) is dropped.
+    Returns ``(M, 4)`` float64, longest first (the order :func:`detect_segments` gives).
+    """
+    seg = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
+    p1, p2 = _points(affine, seg[:, :2]), _points(affine, seg[:, 2:])
+    d = p2 - p1
+    h, w = shape
+    # p * t <= q for each of the four sides: -x <= 0, x <= W-1, -y <= 0, y <= H-1
+    p = np.stack([-d[:, 0], d[:, 0], -d[:, 1], d[:, 1]], axis=1)
+    q = np.stack([p1[:, 0], (w - 1) - p1[:, 0], p1[:, 1], (h - 1) - p1[:, 1]], axis=1)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        ratio = q / p
+    t0 = np.max(np.where(p < 0, ratio, 0.0), axis=1)
+    t1 = np.min(np.where(p > 0, ratio, 1.0), axis=1)
+    outside = np.any((p == 0) & (q < 0), axis=1) | (t0 >= t1)
+    out = np.hstack([p1 + t0[:, None] * d, p1 + t1[:, None] * d])[~outside]
+    length = np.hypot(out[:, 2] - out[:, 0], out[:, 3] - out[:, 1])
+    keep = length >= max(float(min_length), 1e-9)
+    order = np.argsort(-length[keep], kind='stable')
+    return np.ascontiguousarray(out[keep][order])
 
 
 def _points(affine: np.ndarray, xy: np.ndarray) -> np.ndarray:
