@@ -76,6 +76,17 @@ def test_segment_json_carries_every_cue_verdict_and_the_slope_confidence():
     assert entry['mask_score'] == r.confidence
     assert entry['mask_confidence'] == mask_probability('auto', r.confidence)
     assert 0.0 <= entry['mask_confidence'] <= 1.0
+    # each path surface's confidence is its probability, side and overhead ones have none
+    from bendpath_ros.core.mask_calibration import PATH_KINDS, surface_probability
+    kinds = [s['kind'] for s in entry['surfaces']]
+    assert 'road' in kinds or 'floor' in kinds
+    for s, surface in zip(entry['surfaces'], r.surfaces, strict=True):
+        assert s['score'] == surface.confidence
+        if s['kind'] in PATH_KINDS:
+            assert s['confidence'] == surface_probability(s['kind'], surface.confidence)
+            assert 0.0 <= s['confidence'] <= 1.0
+        else:
+            assert s['confidence'] is None
 
 
 def _without_timings(entry: dict) -> dict:

@@ -3,7 +3,8 @@
 Known answers: a pool-adjacent-violators fit is non-decreasing and reproduces the rates of
 data whose rate already rises with the score; frames of a source count with the source's
 weight, not their number; a frame is right when its mask overlaps the truth by the event
-IoU or is empty where the truth has no path.
+IoU or is empty where the truth has no path; a path surface is right when the event share
+of its polygon lies on the true path.
 """
 
 from __future__ import annotations
@@ -13,7 +14,13 @@ import math
 import numpy as np
 import pytest
 
-from bendpath_ros.core.mask_calibration import MASK_EVENT_IOU, mask_probability
+from bendpath_ros.core.mask_calibration import (
+    MASK_EVENT_IOU,
+    PATH_KINDS,
+    SURFACE_EVENT_PRECISION,
+    mask_probability,
+    surface_probability,
+)
 from bendpath_ros.evaluation.mask_calibration import fit_method, frame_samples, isotonic_knots
 
 
@@ -100,3 +107,49 @@ def test_a_camera_variation_is_scored_from_its_own_masks_and_scores():
     (row,) = frame_samples(data, 'auto', 'set', variant='hood cut 15%')
     assert row['confidence'] == 0.2 and row['right'] is False      # IoU 0.1 on the cut frame
     assert frame_samples(data, 'auto', 'set', variant='roll +5') == []
+
+
+@pytest.mark.parametrize('kind', ['floor', 'bending', 'road'])
+def test_the_shipped_surface_maps_are_probabilities_that_rise_with_the_score(kind):
+    scores = np.linspace(-0.5, 1.5, 201)
+    p = np.array([surface_probability(kind, s) for s in scores])
+    assert np.all((p >= 0.0) & (p <= 1.0))
+    assert np.all(np.diff(p) >= -1e-12)
+
+
+@pytest.mark.parametrize('kind', ['left', 'right', 'overhead', 'no such kind'])
+def test_side_and_overhead_surfaces_have_no_probability(kind):
+    assert kind not in PATH_KINDS
+    assert math.isnan(surface_probability(kind, 0.9))
+
+
+def test_a_surface_is_right_when_most_of_its_polygon_lies_on_the_path():
+    from bendpath_ros.evaluation.mask_calibration import surface_samples
+    rec = _records([('f000', 0.9, (60, 20, 20, 900)), ('f001', 0.9, (60, 20, 20, 900))])
+    k = SURFACE_EVENT_PRECISION
+    rec['records'][0]['surfaces'] = {'auto': [['road', 0.8, int(k * 100), 100],
+                                              ['road', 0.7, int(k * 100) - 1, 100],
+                                              ['floor', 0.6, 100, 100],
+                                              ['road', 0.5, 0, 0]]}   # nothing scored
+    rec['records'][1]['surfaces'] = {'auto': [['road', 0.4, 0, 50]]}
+    rows = surface_samples(rec, 'road', 'set', holdout=('f001',))
+    assert [(r['confidence'], r['right'], r['held_out']) for r in rows] == [
+        (0.8, True, False), (0.7, False, False), (0.4, False, True)]
+    assert [r['right'] for r in surface_samples(rec, 'floor', 'set')] == [True]
+    assert surface_samples(rec, 'road', 'set', method='forest') == []
+
+
+def test_surface_counts_score_the_polygon_on_the_path_without_ignored_pixels():
+    from bendpath_ros.core.types import Label, SceneUnderstanding, Surface
+    from bendpath_ros.evaluation.mask_robustness import surface_counts
+    path = np.zeros((100, 100), bool)
+    path[:, :50] = True                                   # the left half is path
+    ignore = np.zeros_like(path)
+    ignore[90:] = True                                    # a hood row band, not scored
+    square = np.array([[30.0, 0.0], [69.0, 0.0], [69.0, 99.0], [30.0, 99.0]])
+    result = SceneUnderstanding('auto', path.shape, np.zeros(path.shape, np.uint8), surfaces=(
+        Surface('road', Label.PATH_FLOOR, square, confidence=0.7),
+        Surface('left', Label.LEFT_SIDE, square, confidence=0.9)))
+    ((kind, conf, on_path, scored),) = surface_counts(result, path, ignore)
+    assert (kind, conf) == ('road', 0.7)
+    assert scored == 40 * 90 and on_path == 20 * 90       # columns 30-69, rows 0-89

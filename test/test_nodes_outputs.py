@@ -12,6 +12,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.typesys import Stores, get_typestore
 from std_msgs.msg import Header
 
+from bendpath_ros.core.mask_calibration import surface_probability
 from bendpath_ros.core.session import FrameResult
 from bendpath_ros.core.types import Label, SceneUnderstanding, Surface
 from bendpath_ros.messages.builders import surface_markers
@@ -81,14 +82,18 @@ def test_surface_markers_carry_quad_polygon_and_slope():
     outline = by_ns[('surface_outlines', 0)].points
     np.testing.assert_array_equal(outline[[0, -1]], QUAD[[0, 0]])
     label = by_ns[('surface_labels', 0)]
-    assert label.text == 'bending G=+2.9deg c=0.80'
+    p = surface_probability('bending', 0.8)          # the path surface's probability
+    assert 0.0 <= p <= 1.0
+    assert label.text == f'bending G=+2.9deg c={p:.2f}'
     np.testing.assert_allclose(label.position, QUAD.mean(axis=0))
     poly = by_ns[('image_polygons', 0)]
     np.testing.assert_array_equal(poly.points[:4, :2], POLY)
     assert poly.color[3] == 0.0 and (poly.points[:, 2] == 0).all()
-    assert poly.text == 'kind=bending label=2 slope_rad=0.0500 confidence=0.80 support=120.0'
+    assert poly.text == (f'kind=bending label=2 slope_rad=0.0500 confidence={p:.2f} '
+                         'score=0.80 support=120.0')
     assert ('image_polygons', 1) in by_ns and ('surface_quads', 1) not in by_ns
-    assert 'slope_rad=nan' in by_ns[('image_polygons', 1)].text
+    side = by_ns[('image_polygons', 1)].text     # a side wall: no measured probability
+    assert 'slope_rad=nan' in side and 'confidence=nan score=0.00' in side
     assert ('image_polygons', 2) not in by_ns  # non-finite polygon left out
 
 

@@ -13,6 +13,7 @@ from bendpath_ros.cli import _intrinsics
 from bendpath_ros.cli._args import positive_int
 from bendpath_ros.cli._json import write_json
 from bendpath_ros.cli.vp import list_images, output_names, read_image
+from bendpath_ros.core.mask_calibration import surface_probability
 
 DESCRIPTION = """\
 Understand each image and write DIR/<stem>.png, the label mask
@@ -25,7 +26,10 @@ null, "motion": "brake" | "accelerate" | "maintain" | null, "confidence": 0..1,
 uphill ahead), the Table 3 motion of that single image and the stage that decided it,
 "mask_confidence", the measured probability that the path mask is right (path IoU >= 0.5,
 or empty where no path is seen; "mask_score" the method's own score it is read from),
-and "focal_px", the focal length used (null: uncalibrated).  Without --focal or
+each surface's "confidence", for the path surfaces (kinds floor, bending, road) the
+measured probability that at least half of its polygon lies on the path (null for side
+and overhead surfaces; "score" the method's own), and "focal_px", the focal length used
+(null: uncalibrated).  Without --focal or
 --camera-info everything runs without camera intrinsics; with them the slope stages use
 the camera's focal length (a --camera-info fx is scaled to each image's width).
 Inputs sharing a stem (one image per folder, such as <id>/rgb.jpg) are named by their
@@ -74,13 +78,20 @@ def _num(v) -> float | None:
 
 
 def surface_json(s) -> dict:
-    """Return the JSON form of a :class:`~bendpath_ros.core.types.Surface`."""
+    """Return the JSON form of a :class:`~bendpath_ros.core.types.Surface`.
+
+    ``confidence``: the measured probability that a path surface lies on the path
+    (:func:`~bendpath_ros.core.mask_calibration.surface_probability`), null for side and
+    overhead surfaces; ``score``: the method's own confidence.
+    """
     return {'kind': s.kind, 'label': int(s.label),
             'polygon': np.round(np.asarray(s.polygon, float), 2).tolist(),
             'slope': _num(s.slope_rad),
             'quad_3d': None if s.quad_3d is None
             else np.round(np.asarray(s.quad_3d, float), 4).tolist(),
-            'support': float(s.support), 'confidence': float(s.confidence)}
+            'support': float(s.support),
+            'confidence': _num(surface_probability(s.kind, s.confidence)),
+            'score': float(s.confidence)}
 
 
 def verdicts_json(decision) -> dict:

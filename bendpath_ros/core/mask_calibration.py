@@ -14,6 +14,13 @@ bendpath_ros.evaluation.mask_calibration`` fits it on development frames of more
 source and prints the reliability table (probability bin -> fraction right, count) on the
 frames held out of the fit.  The score itself stays what the methods and the ``auto``
 vote use; only the published ``mask_confidence`` is the probability.
+
+The path surfaces (``Surface.kind`` in :data:`PATH_KINDS`) get the same treatment:
+:func:`surface_probability` maps a surface's own confidence to the measured probability
+that at least :data:`SURFACE_EVENT_PRECISION` of its image polygon lies on the true path,
+one map per kind, fitted by the same command on the surfaces ``auto`` publishes.  The
+published surfaces (``bendpath/surfaces``, ``segment --json``) carry it as their
+confidence; ``Surface.confidence`` stays the score inside the core.
 """
 
 from __future__ import annotations
@@ -24,10 +31,15 @@ import numpy as np
 
 from bendpath_ros.core._mask_calibration_table import TABLE
 
-__all__ = ['MASK_EVENT_IOU', 'mask_probability']
+__all__ = ['MASK_EVENT_IOU', 'PATH_KINDS', 'SURFACE_EVENT_PRECISION', 'mask_probability',
+           'surface_probability']
 
 #: Path IoU at which a frame's mask counts as right (the usual detection criterion).
 MASK_EVENT_IOU = float(TABLE['event_iou'])
+#: The surfaces a robot drives on (``Surface.kind``): the ones with a measured probability.
+PATH_KINDS = ('floor', 'bending', 'road')
+#: Share of a path surface's polygon that must lie on the true path for it to count as right.
+SURFACE_EVENT_PRECISION = float(TABLE.get('surface_event_precision', 0.5))
 
 
 def mask_probability(method: str, confidence: float, table: dict | None = None) -> float:
@@ -46,6 +58,32 @@ def mask_probability(method: str, confidence: float, table: dict | None = None) 
     True
     """
     table = (TABLE['methods'] if table is None else table).get(method)
+    if table is None or confidence is None or not math.isfinite(float(confidence)):
+        return float('nan')
+    return float(np.interp(float(confidence), table['confidence'], table['probability']))
+
+
+def surface_probability(kind: str, confidence: float, table: dict | None = None) -> float:
+    """Return the probability that a path surface of ``kind`` with ``confidence`` is right.
+
+    Right: at least :data:`SURFACE_EVENT_PRECISION` of its image polygon lies on the true
+    path.  Fitted per kind of :data:`PATH_KINDS` on the surfaces that ``auto`` publishes
+    (``'road'`` from the forest road, ``'floor'`` and ``'bending'`` from the bending
+    method).  NaN for the side and overhead surfaces (no data set labels their planes:
+    a fence's plane is mostly the background seen through it), for a kind without a
+    fitted map and for a non-finite confidence.  ``table``: the ``surfaces`` part of a
+    table of the shape of :data:`~._mask_calibration_table.TABLE` (default the shipped
+    one).
+
+    Examples
+    --------
+    >>> p = [surface_probability('road', c) for c in (0.0, 0.5, 1.0)]
+    >>> p == sorted(p) and all(0.0 <= v <= 1.0 for v in p)
+    True
+    >>> math.isnan(surface_probability('left', 0.9))
+    True
+    """
+    table = (TABLE.get('surfaces', {}) if table is None else table).get(kind)
     if table is None or confidence is None or not math.isfinite(float(confidence)):
         return float('nan')
     return float(np.interp(float(confidence), table['confidence'], table['probability']))

@@ -21,6 +21,13 @@ score, on the fitted and on the held-out frames.  ``--variant NAME`` checks the 
 the frames of one camera variation instead (records of ``mask_robustness --variants``,
 each mask scored on the pixels the variation keeps): the probability must hold for
 cameras and mounts the fit did not see.
+
+The path surfaces' maps (``core.mask_calibration.surface_probability``) are fitted the
+same way from the same records (their ``surfaces``: every floor, bending and road surface
+that ``--surface-method``, default ``auto``, published), one map per kind; a surface's
+event is that at least
+:data:`~bendpath_ros.core.mask_calibration.SURFACE_EVENT_PRECISION` of its polygon lies on
+the true path, and a frame's surfaces are held out with the frame.
 """
 
 from __future__ import annotations
@@ -32,7 +39,13 @@ from pathlib import Path
 
 import numpy as np
 
-from bendpath_ros.core.mask_calibration import MASK_EVENT_IOU, mask_probability
+from bendpath_ros.core.mask_calibration import (
+    MASK_EVENT_IOU,
+    PATH_KINDS,
+    SURFACE_EVENT_PRECISION,
+    mask_probability,
+    surface_probability,
+)
 from bendpath_ros.evaluation.slope_sets import format_reliability, reliability_table
 
 TABLE_FILE = Path(__file__).resolve().parents[1] / 'core' / '_mask_calibration_table.py'
@@ -66,6 +79,30 @@ def frame_samples(data: dict, method: str, source: str, holdout: tuple[str, ...]
                 or any(text in rec['id'] for text in holdout))
         out.append({'source': source, 'id': rec['id'], 'confidence': float(confidence),
                     'right': bool(right), 'held_out': held})
+    return out
+
+
+def surface_samples(data: dict, kind: str, source: str, holdout: tuple[str, ...] = (),
+                    held_out_file: bool = False, method: str = 'auto') -> list[dict]:
+    """Return ``{source, id, confidence, right, held_out}`` per ``kind`` surface of a file.
+
+    The surfaces ``method`` published on the frames as they are (records of
+    ``mask_robustness``, ``surfaces``); a surface is right when at least
+    :data:`SURFACE_EVENT_PRECISION` of its scored polygon pixels lie on the true path (a
+    polygon wholly outside the scored pixels is left out); held out with its frame.
+    """
+    sequences = len(set(data.get('sequence') or [0]))
+    flags = data.get('held_out') or [False] * len(data['records'])
+    out = []
+    for rec, flag in zip(data['records'], flags, strict=False):
+        held = (held_out_file or (sequences > 1 and bool(flag))
+                or any(text in rec['id'] for text in holdout))
+        for k, confidence, on_path, scored in rec.get('surfaces', {}).get(method, []):
+            if k != kind or scored <= 0:
+                continue
+            out.append({'source': source, 'id': rec['id'], 'confidence': float(confidence),
+                        'right': bool(on_path >= SURFACE_EVENT_PRECISION * scored),
+                        'held_out': held})
     return out
 
 
@@ -112,10 +149,13 @@ def reliability_rows(p: np.ndarray, right: np.ndarray) -> str:
     return format_reliability(reliability_table(p, right))
 
 
-def report(samples: list[dict], method: str, table: dict | None = None) -> str:
+def report(samples: list[dict], method: str, table: dict | None = None,
+           probability=mask_probability, what: str = 'frames') -> str:
     """Reliability of the raw confidence and of the probability, per split and source.
 
-    ``table``: the maps to read the probability from (default the shipped ones).
+    ``table``: the maps to read the probability from (default the shipped ones);
+    ``probability``: :func:`mask_probability` or, for surfaces (``method`` then a kind),
+    :func:`surface_probability`.
     """
     lines = []
     for held in (False, True):
@@ -125,8 +165,8 @@ def report(samples: list[dict], method: str, table: dict | None = None) -> str:
                 continue
             c = np.array([s['confidence'] for s in rows])
             right = np.array([s['right'] for s in rows])
-            p = np.array([mask_probability(method, v, table) for v in c])
-            name = f"{method}, {src}, {'held out' if held else 'fitted'} ({len(rows)} frames, " \
+            p = np.array([probability(method, v, table) for v in c])
+            name = f"{method}, {src}, {'held out' if held else 'fitted'} ({len(rows)} {what}, " \
                    f'{right.mean():.2f} right)'
             lines.append(f'{name}\n  raw confidence: {reliability_rows(c, right)}; '
                          f'Brier {np.mean((c - right) ** 2):.3f}')
@@ -136,13 +176,17 @@ def report(samples: list[dict], method: str, table: dict | None = None) -> str:
     return '\n'.join(lines)
 
 
-def write_table(methods: dict) -> None:
+def write_table(methods: dict, surfaces: dict) -> None:
     """Write ``core/_mask_calibration_table.py`` with the fitted maps."""
     TABLE_FILE.write_text(
         '"""Fitted by ``python -m bendpath_ros.evaluation.mask_calibration --fit``; do not edit.'
         '\n\nOne map per method from the mask confidence to the probability that the mask is'
-        '\nright (``core.mask_calibration``): knots ``confidence`` -> ``probability``.\n"""\n\n'
-        'TABLE = ' + pprint.pformat({'event_iou': MASK_EVENT_IOU, 'methods': methods},
+        '\nright, one per path surface kind from the surface confidence to the probability'
+        '\nthat the surface lies on the path (``core.mask_calibration``): knots'
+        '\n``confidence`` -> ``probability``.\n"""\n\n'
+        'TABLE = ' + pprint.pformat({'event_iou': MASK_EVENT_IOU, 'methods': methods,
+                                     'surface_event_precision': SURFACE_EVENT_PRECISION,
+                                     'surfaces': surfaces},
                                     width=88, sort_dicts=True) + '\n')
 
 
@@ -158,6 +202,8 @@ def main(argv: list[str] | None = None) -> int:
                         help='records files held out of the fit entirely')
     parser.add_argument('--methods', default='auto,forest,bending',
                         help='comma-separated methods (default auto,forest,bending)')
+    parser.add_argument('--surface-method', default='auto',
+                        help='the method whose path surfaces are fitted (default auto)')
     parser.add_argument('--fit', action='store_true', help='write the fitted table')
     parser.add_argument('--variant', metavar='NAME',
                         help="score the frames of this camera variation (e.g. 'hood cut 15%%',"
@@ -177,15 +223,28 @@ def main(argv: list[str] | None = None) -> int:
             continue
         by_method[method] = samples
         fitted[method] = fit_method(samples)
-    table = None
+    fitted_surfaces, by_kind = {}, {}
+    for kind in () if args.variant else PATH_KINDS:
+        samples = []
+        for f, held in files:
+            samples += surface_samples(data[f], kind, Path(f).stem, tuple(args.holdout), held,
+                                       args.surface_method)
+        if samples:
+            by_kind[kind] = samples
+            fitted_surfaces[kind] = fit_method(samples)
+    table = surface_table = None
     if args.fit and args.variant:
         parser.error('--fit fits the frames as they are; it takes no --variant')
     if args.fit:
-        write_table(fitted)
-        table = fitted
+        write_table(fitted, fitted_surfaces)
+        table, surface_table = fitted, fitted_surfaces
         print(f'wrote {TABLE_FILE}')
     for method, samples in by_method.items():
         print(report(samples, method, table))
+        print()
+    for kind, samples in by_kind.items():
+        print(report(samples, kind, surface_table, surface_probability,
+                     f'{args.surface_method} surfaces'))
         print()
     return 0
 

@@ -234,6 +234,29 @@ def _c(pred, truth, ignore) -> list[int]:
     return [c.tp, c.fp, c.fn, c.tn]
 
 
+def surface_counts(result, path: np.ndarray, ignore: np.ndarray | None) -> list[list]:
+    """``[kind, confidence, on_path, scored]`` per path surface of ``result``.
+
+    The path surfaces are those of :data:`~bendpath_ros.core.mask_calibration.PATH_KINDS`
+    (the walkable ones; the truth of every data set labels the path).  ``scored``: the
+    pixels of the surface's image polygon inside the image and not ignored; ``on_path``:
+    those of them on the true path (the event of ``core.mask_calibration``'s surface
+    probability is ``on_path >= SURFACE_EVENT_PRECISION * scored``).
+    """
+    from bendpath_ros.core.mask_calibration import PATH_KINDS
+
+    out = []
+    keep = np.ones(path.shape, bool) if ignore is None else ~ignore
+    for s in result.surfaces:
+        if s.kind not in PATH_KINDS or len(s.polygon) < 3:
+            continue
+        inside = np.zeros(path.shape, np.uint8)
+        cv2.fillPoly(inside, [np.round(np.asarray(s.polygon)).astype(np.int32)], 1)
+        inside = (inside > 0) & keep
+        out.append([s.kind, float(s.confidence), int((inside & path).sum()), int(inside.sum())])
+    return out
+
+
 # -- the per-frame pass ---------------------------------------------------------------------
 
 _STATE: dict = {}
@@ -274,6 +297,8 @@ def _record(i: int, streams: dict | None = None, stamp: float = 0.0) -> dict:
            'confidence': {n: float(r.confidence) for n, r in results.items()},
            'flagged': {n: not bool(p.any()) for n, p in preds.items()},
            'cues': {n: _cues(r) for n, r in results.items()},
+           'surfaces': {n: surface_counts(r, truth.path, truth.ignore)
+                        for n, r in results.items()},
            'orig': {}, 'variants': {}}
     for n, p in preds.items():
         rec['orig'][n] = {cs: _c(p, truths[cs], truth.ignore) for cs in CLASS_SETS}

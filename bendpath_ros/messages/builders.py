@@ -16,6 +16,8 @@ ns                      type                content
                                             label colour, alpha 0.5
 ``surface_outlines``    LINE_STRIP          the same quad, closed outline
 ``surface_labels``      TEXT_VIEW_FACING    ``"<kind> G=+2.9deg c=0.80"`` at the centroid
+                                            (``c`` the path surface's probability, ``n/a``
+                                            for side and overhead surfaces)
 ``image_polygons``      LINE_STRIP          the image polygon, points ``(u, v, 0)`` in
                                             pixels (origin top-left, v down), alpha 0 so
                                             RViz does not draw pixels as metres
@@ -27,8 +29,10 @@ frame of the reconstruction.  Without intrinsics the reconstruction has no metri
 scale: coordinates are in units of the depth parameter D (Eq. 33), shown by RViz as
 metres.  Surfaces without a 3D quad get only the ``image_polygons`` marker.  Every
 marker's ``text`` holds a machine-readable summary, ``"kind=bending label=2
-slope_rad=0.0510 confidence=0.80 support=312.0"`` (``slope_rad=nan`` when the surface has
-none), so programs can read each surface's slope without parsing geometry.
+slope_rad=0.0510 confidence=0.80 score=0.74 support=312.0"`` (``slope_rad=nan`` when the
+surface has none; ``confidence`` the measured probability that a path surface lies on the
+path, ``nan`` for side and overhead surfaces; ``score`` the method's own confidence), so
+programs can read each surface's slope without parsing geometry.
 
 ``bendpath/slope`` (geometry_msgs/Vector3Stamped)
 -------------------------------------------------
@@ -46,6 +50,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from bendpath_ros.core.mask_calibration import surface_probability
 from bendpath_ros.core.types import Label, SceneUnderstanding, Surface
 
 # visualization_msgs/Marker constants (values fixed by the message definition).
@@ -86,10 +91,26 @@ class MarkerContent:
 
 
 def surface_summary(surface: Surface) -> str:
-    """Return the machine-readable text of a surface (see module docstring)."""
+    """Return the machine-readable text of a surface (see module docstring).
+
+    ``confidence`` is the measured probability that a path surface lies on the path
+    (:func:`~bendpath_ros.core.mask_calibration.surface_probability`; ``nan`` for the side
+    and overhead surfaces, which have none), ``score`` the method's own confidence it is
+    read from.
+    """
     slope = math.nan if surface.slope_rad is None else float(surface.slope_rad)
     return (f'kind={surface.kind} label={int(surface.label)} slope_rad={slope:.4f} '
-            f'confidence={float(surface.confidence):.2f} support={float(surface.support):.1f}')
+            f'confidence={_probability(surface):.2f} score={float(surface.confidence):.2f} '
+            f'support={float(surface.support):.1f}')
+
+
+def _probability(surface: Surface) -> float:
+    return surface_probability(surface.kind, surface.confidence)
+
+
+def _confidence_text(surface: Surface) -> str:
+    p = _probability(surface)
+    return f'c={p:.2f}' if math.isfinite(p) else 'c=n/a'
 
 
 def _finite(points: np.ndarray | None, shape1: int) -> np.ndarray | None:
@@ -133,7 +154,7 @@ def surface_markers(scene: SceneUnderstanding, line_width: float = 0.02,
             out.append(MarkerContent(
                 'surface_labels', i, MARKER_TEXT_VIEW_FACING, np.zeros((0, 3)),
                 (1.0, 1.0, 1.0, 1.0), (0.0, 0.0, text_height),
-                f'{surface.kind} {slope_txt} c={surface.confidence:.2f}',
+                f'{surface.kind} {slope_txt} {_confidence_text(surface)}',
                 tuple(float(v) for v in quad.mean(axis=0))))
         poly = _finite(surface.polygon, 2)
         if poly is not None:
