@@ -83,7 +83,8 @@ def test_segment_json_carries_every_cue_verdict_and_the_slope_confidence():
     for s, surface in zip(entry['surfaces'], r.surfaces, strict=True):
         assert s['score'] == surface.confidence
         if s['kind'] in PATH_KINDS:
-            assert s['confidence'] == surface_probability(s['kind'], surface.confidence)
+            assert s['confidence'] == surface_probability('auto', s['kind'],
+                                                          surface.confidence)
             assert 0.0 <= s['confidence'] <= 1.0
         else:
             assert s['confidence'] is None

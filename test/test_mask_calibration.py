@@ -109,10 +109,12 @@ def test_a_camera_variation_is_scored_from_its_own_masks_and_scores():
     assert frame_samples(data, 'auto', 'set', variant='roll +5') == []
 
 
-@pytest.mark.parametrize('kind', ['floor', 'bending', 'road'])
-def test_the_shipped_surface_maps_are_probabilities_that_rise_with_the_score(kind):
+@pytest.mark.parametrize('method, kind', [('auto', 'floor'), ('auto', 'bending'),
+                                          ('auto', 'road'), ('forest', 'road'),
+                                          ('bending', 'floor'), ('bending', 'bending')])
+def test_the_shipped_surface_maps_are_probabilities_that_rise_with_the_score(method, kind):
     scores = np.linspace(-0.5, 1.5, 201)
-    p = np.array([surface_probability(kind, s) for s in scores])
+    p = np.array([surface_probability(method, kind, s) for s in scores])
     assert np.all((p >= 0.0) & (p <= 1.0))
     assert np.all(np.diff(p) >= -1e-12)
 
@@ -120,7 +122,8 @@ def test_the_shipped_surface_maps_are_probabilities_that_rise_with_the_score(kin
 @pytest.mark.parametrize('kind', ['left', 'right', 'overhead', 'no such kind'])
 def test_side_and_overhead_surfaces_have_no_probability(kind):
     assert kind not in PATH_KINDS
-    assert math.isnan(surface_probability(kind, 0.9))
+    assert math.isnan(surface_probability('auto', kind, 0.9))
+    assert math.isnan(surface_probability('a method nobody fitted', 'road', 0.9))
 
 
 def test_a_surface_is_right_when_most_of_its_polygon_lies_on_the_path():
@@ -132,11 +135,11 @@ def test_a_surface_is_right_when_most_of_its_polygon_lies_on_the_path():
                                               ['floor', 0.6, 100, 100],
                                               ['road', 0.5, 0, 0]]}   # nothing scored
     rec['records'][1]['surfaces'] = {'auto': [['road', 0.4, 0, 50]]}
-    rows = surface_samples(rec, 'road', 'set', holdout=('f001',))
+    rows = surface_samples(rec, 'auto', 'road', 'set', holdout=('f001',))
     assert [(r['confidence'], r['right'], r['held_out']) for r in rows] == [
         (0.8, True, False), (0.7, False, False), (0.4, False, True)]
-    assert [r['right'] for r in surface_samples(rec, 'floor', 'set')] == [True]
-    assert surface_samples(rec, 'road', 'set', method='forest') == []
+    assert [r['right'] for r in surface_samples(rec, 'auto', 'floor', 'set')] == [True]
+    assert surface_samples(rec, 'forest', 'road', 'set') == []
 
 
 def test_surface_counts_score_the_polygon_on_the_path_without_ignored_pixels():

@@ -82,7 +82,7 @@ def test_surface_markers_carry_quad_polygon_and_slope():
     outline = by_ns[('surface_outlines', 0)].points
     np.testing.assert_array_equal(outline[[0, -1]], QUAD[[0, 0]])
     label = by_ns[('surface_labels', 0)]
-    p = surface_probability('bending', 0.8)          # the path surface's probability
+    p = surface_probability('bending', 'bending', 0.8)   # the path surface's probability
     assert 0.0 <= p <= 1.0
     assert label.text == f'bending G=+2.9deg c={p:.2f}'
     np.testing.assert_allclose(label.position, QUAD.mean(axis=0))

@@ -77,12 +77,13 @@ def _num(v) -> float | None:
     return None if v is None or not np.isfinite(v) else float(v)
 
 
-def surface_json(s) -> dict:
+def surface_json(s, method: str = 'auto') -> dict:
     """Return the JSON form of a :class:`~bendpath_ros.core.types.Surface`.
 
     ``confidence``: the measured probability that a path surface lies on the path
     (:func:`~bendpath_ros.core.mask_calibration.surface_probability`), null for side and
-    overhead surfaces; ``score``: the method's own confidence.
+    overhead surfaces; ``score``: the method's own confidence; ``method``: the pipeline
+    method that found it.
     """
     return {'kind': s.kind, 'label': int(s.label),
             'polygon': np.round(np.asarray(s.polygon, float), 2).tolist(),
@@ -90,7 +91,7 @@ def surface_json(s) -> dict:
             'quad_3d': None if s.quad_3d is None
             else np.round(np.asarray(s.quad_3d, float), 4).tolist(),
             'support': float(s.support),
-            'confidence': _num(surface_probability(s.kind, s.confidence)),
+            'confidence': _num(surface_probability(method, s.kind, s.confidence)),
             'score': float(s.confidence)}
 
 
@@ -123,7 +124,7 @@ def result_json(r) -> dict:
             'confidence': float(r.slope_confidence),
             'mask_confidence': _num(mask_probability(r.method, r.confidence)),
             'mask_score': float(r.confidence),
-            'surfaces': [surface_json(s) for s in r.surfaces],
+            'surfaces': [surface_json(s, r.method) for s in r.surfaces],
             'method': r.method, 'slope_source': slope_source(r),
             'verdicts': verdicts_json(r.slope_decision),
             'timings_ms': {k: round(float(v), 3) for k, v in r.timings_ms.items()}}

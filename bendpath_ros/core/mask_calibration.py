@@ -18,7 +18,8 @@ vote use; only the published ``mask_confidence`` is the probability.
 The path surfaces (``Surface.kind`` in :data:`PATH_KINDS`) get the same treatment:
 :func:`surface_probability` maps a surface's own confidence to the measured probability
 that at least :data:`SURFACE_EVENT_PRECISION` of its image polygon lies on the true path,
-one map per kind, fitted by the same command on the surfaces ``auto`` publishes.  The
+one map per method and kind, fitted by the same command on the surfaces each method
+publishes.  The
 published surfaces (``bendpath/surfaces``, ``segment --json``) carry it as their
 confidence; ``Surface.confidence`` stays the score inside the core.
 """
@@ -63,27 +64,30 @@ def mask_probability(method: str, confidence: float, table: dict | None = None) 
     return float(np.interp(float(confidence), table['confidence'], table['probability']))
 
 
-def surface_probability(kind: str, confidence: float, table: dict | None = None) -> float:
-    """Return the probability that a path surface of ``kind`` with ``confidence`` is right.
+def surface_probability(method: str, kind: str, confidence: float,
+                        table: dict | None = None) -> float:
+    """Return the probability that ``method``'s path surface of ``kind`` is right.
 
     Right: at least :data:`SURFACE_EVENT_PRECISION` of its image polygon lies on the true
-    path.  Fitted per kind of :data:`PATH_KINDS` on the surfaces that ``auto`` publishes
-    (``'road'`` from the forest road, ``'floor'`` and ``'bending'`` from the bending
-    method).  NaN for the side and overhead surfaces (no data set labels their planes:
-    a fence's plane is mostly the background seen through it), for a kind without a
-    fitted map and for a non-finite confidence.  ``table``: the ``surfaces`` part of a
-    table of the shape of :data:`~._mask_calibration_table.TABLE` (default the shipped
-    one).
+    path.  One map per method and kind of :data:`PATH_KINDS` (``auto`` publishes the
+    forest road's ``'road'`` and the bending method's ``'floor'`` and ``'bending'``
+    surfaces that agree with its fused mask; the ``bending`` method all of its own, which
+    are right far less often on real trails).  NaN for the side and overhead surfaces (no
+    data set labels their planes: a fence's plane is mostly the background seen through
+    it), for a method or kind without a fitted map and for a non-finite confidence.
+    ``table``: the ``surfaces`` part of a table of the shape of
+    :data:`~._mask_calibration_table.TABLE` (default the shipped one).
 
     Examples
     --------
-    >>> p = [surface_probability('road', c) for c in (0.0, 0.5, 1.0)]
+    >>> p = [surface_probability('auto', 'road', c) for c in (0.0, 0.5, 1.0)]
     >>> p == sorted(p) and all(0.0 <= v <= 1.0 for v in p)
     True
-    >>> math.isnan(surface_probability('left', 0.9))
+    >>> math.isnan(surface_probability('auto', 'left', 0.9))
     True
     """
-    table = (TABLE.get('surfaces', {}) if table is None else table).get(kind)
+    maps = (TABLE.get('surfaces', {}) if table is None else table).get(method, {})
+    table = maps.get(kind)
     if table is None or confidence is None or not math.isfinite(float(confidence)):
         return float('nan')
     return float(np.interp(float(confidence), table['confidence'], table['probability']))

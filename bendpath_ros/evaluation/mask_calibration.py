@@ -24,7 +24,7 @@ cameras and mounts the fit did not see.
 
 The path surfaces' maps (``core.mask_calibration.surface_probability``) are fitted the
 same way from the same records (their ``surfaces``: every floor, bending and road surface
-that ``--surface-method``, default ``auto``, published), one map per kind; a surface's
+that each of ``--methods`` published), one map per method and kind; a surface's
 event is that at least
 :data:`~bendpath_ros.core.mask_calibration.SURFACE_EVENT_PRECISION` of its polygon lies on
 the true path, and a frame's surfaces are held out with the frame.
@@ -82,8 +82,8 @@ def frame_samples(data: dict, method: str, source: str, holdout: tuple[str, ...]
     return out
 
 
-def surface_samples(data: dict, kind: str, source: str, holdout: tuple[str, ...] = (),
-                    held_out_file: bool = False, method: str = 'auto') -> list[dict]:
+def surface_samples(data: dict, method: str, kind: str, source: str,
+                    holdout: tuple[str, ...] = (), held_out_file: bool = False) -> list[dict]:
     """Return ``{source, id, confidence, right, held_out}`` per ``kind`` surface of a file.
 
     The surfaces ``method`` published on the frames as they are (records of
@@ -155,7 +155,7 @@ def report(samples: list[dict], method: str, table: dict | None = None,
 
     ``table``: the maps to read the probability from (default the shipped ones);
     ``probability``: :func:`mask_probability` or, for surfaces (``method`` then a kind),
-    :func:`surface_probability`.
+    a ``(kind, score, table) -> probability`` reading of :func:`surface_probability`.
     """
     lines = []
     for held in (False, True):
@@ -202,8 +202,6 @@ def main(argv: list[str] | None = None) -> int:
                         help='records files held out of the fit entirely')
     parser.add_argument('--methods', default='auto,forest,bending',
                         help='comma-separated methods (default auto,forest,bending)')
-    parser.add_argument('--surface-method', default='auto',
-                        help='the method whose path surfaces are fitted (default auto)')
     parser.add_argument('--fit', action='store_true', help='write the fitted table')
     parser.add_argument('--variant', metavar='NAME',
                         help="score the frames of this camera variation (e.g. 'hood cut 15%%',"
@@ -223,15 +221,17 @@ def main(argv: list[str] | None = None) -> int:
             continue
         by_method[method] = samples
         fitted[method] = fit_method(samples)
-    fitted_surfaces, by_kind = {}, {}
-    for kind in () if args.variant else PATH_KINDS:
-        samples = []
-        for f, held in files:
-            samples += surface_samples(data[f], kind, Path(f).stem, tuple(args.holdout), held,
-                                       args.surface_method)
-        if samples:
-            by_kind[kind] = samples
-            fitted_surfaces[kind] = fit_method(samples)
+    fitted_surfaces: dict = {}
+    by_kind = {}
+    for method in () if args.variant else methods:
+        for kind in PATH_KINDS:
+            samples = []
+            for f, held in files:
+                samples += surface_samples(data[f], method, kind, Path(f).stem,
+                                           tuple(args.holdout), held)
+            if samples:
+                by_kind[method, kind] = samples
+                fitted_surfaces.setdefault(method, {})[kind] = fit_method(samples)
     table = surface_table = None
     if args.fit and args.variant:
         parser.error('--fit fits the frames as they are; it takes no --variant')
@@ -242,9 +242,10 @@ def main(argv: list[str] | None = None) -> int:
     for method, samples in by_method.items():
         print(report(samples, method, table))
         print()
-    for kind, samples in by_kind.items():
-        print(report(samples, kind, surface_table, surface_probability,
-                     f'{args.surface_method} surfaces'))
+    for (method, kind), samples in by_kind.items():
+        print(report(samples, kind, surface_table,
+                     lambda k, v, t, m=method: surface_probability(m, k, v, t),
+                     f'{method} surfaces'))
         print()
     return 0
 

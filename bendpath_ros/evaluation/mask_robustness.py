@@ -248,10 +248,11 @@ def surface_counts(result, path: np.ndarray, ignore: np.ndarray | None) -> list[
     out = []
     keep = np.ones(path.shape, bool) if ignore is None else ~ignore
     for s in result.surfaces:
-        if s.kind not in PATH_KINDS or len(s.polygon) < 3:
+        poly = np.asarray(s.polygon, dtype=np.float64)
+        if s.kind not in PATH_KINDS or len(poly) < 3 or not np.all(np.isfinite(poly)):
             continue
         inside = np.zeros(path.shape, np.uint8)
-        cv2.fillPoly(inside, [np.round(np.asarray(s.polygon)).astype(np.int32)], 1)
+        cv2.fillPoly(inside, [np.round(poly).astype(np.int32)], 1)
         inside = (inside > 0) & keep
         out.append([s.kind, float(s.confidence), int((inside & path).sum()), int(inside.sum())])
     return out

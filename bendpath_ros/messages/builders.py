@@ -90,26 +90,27 @@ class MarkerContent:
     action: int = ACTION_ADD
 
 
-def surface_summary(surface: Surface) -> str:
+def surface_summary(surface: Surface, method: str = 'auto') -> str:
     """Return the machine-readable text of a surface (see module docstring).
 
     ``confidence`` is the measured probability that a path surface lies on the path
     (:func:`~bendpath_ros.core.mask_calibration.surface_probability`; ``nan`` for the side
     and overhead surfaces, which have none), ``score`` the method's own confidence it is
-    read from.
+    read from; ``method`` the pipeline method that found it (its maps).
     """
     slope = math.nan if surface.slope_rad is None else float(surface.slope_rad)
     return (f'kind={surface.kind} label={int(surface.label)} slope_rad={slope:.4f} '
-            f'confidence={_probability(surface):.2f} score={float(surface.confidence):.2f} '
+            f'confidence={_probability(surface, method):.2f} '
+            f'score={float(surface.confidence):.2f} '
             f'support={float(surface.support):.1f}')
 
 
-def _probability(surface: Surface) -> float:
-    return surface_probability(surface.kind, surface.confidence)
+def _probability(surface: Surface, method: str) -> float:
+    return surface_probability(method, surface.kind, surface.confidence)
 
 
-def _confidence_text(surface: Surface) -> str:
-    p = _probability(surface)
+def _confidence_text(surface: Surface, method: str) -> str:
+    p = _probability(surface, method)
     return f'c={p:.2f}' if math.isfinite(p) else 'c=n/a'
 
 
@@ -139,7 +140,7 @@ def surface_markers(scene: SceneUnderstanding, line_width: float = 0.02,
                          (1.0, 1.0, 1.0), action=ACTION_DELETEALL)]
     for i, surface in enumerate(scene.surfaces):
         rgb = LABEL_COLORS.get(int(surface.label), LABEL_COLORS[Label.UNCLASSIFIED])
-        summary = surface_summary(surface)
+        summary = surface_summary(surface, scene.method)
         quad = _finite(surface.quad_3d, 3)
         if quad is not None and len(quad) >= 3:
             fan = np.array([[0, k, k + 1] for k in range(1, len(quad) - 1)]).reshape(-1)
@@ -154,7 +155,7 @@ def surface_markers(scene: SceneUnderstanding, line_width: float = 0.02,
             out.append(MarkerContent(
                 'surface_labels', i, MARKER_TEXT_VIEW_FACING, np.zeros((0, 3)),
                 (1.0, 1.0, 1.0, 1.0), (0.0, 0.0, text_height),
-                f'{surface.kind} {slope_txt} {_confidence_text(surface)}',
+                f'{surface.kind} {slope_txt} {_confidence_text(surface, scene.method)}',
                 tuple(float(v) for v in quad.mean(axis=0))))
         poly = _finite(surface.polygon, 2)
         if poly is not None:
