@@ -135,6 +135,8 @@ def test_rotated_segments_are_turned_and_cut_at_the_frame():
     # wholly outside after the turn, or cut shorter than min_length: dropped
     far = np.array([[-500.0, -500.0, -400.0, -450.0]])
     assert rotate_segments(far, level, SHAPE).shape == (0, 4)
+    above = np.array([[10.0, -3.0, 200.0, -3.0]])                # parallel to the top edge
+    assert rotate_segments(above, level_rotation(SHAPE, 0.0), SHAPE).shape == (0, 4)
     corner = np.array([[w - 1.0, 0.0, w + 50.0, -50.0]])         # only its first end inside
     assert rotate_segments(corner, level_rotation(SHAPE, 0.0), SHAPE, min_length=8.0).shape \
         == (0, 4)
