@@ -1,6 +1,7 @@
 """The bending pipeline end to end: generated scenes, hostile inputs, the segment CLI."""
 
 import json
+from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -74,6 +75,10 @@ def test_result_contents(scenes, results):
                                      and np.all(np.isfinite(s.quad_3d)))
     ov = overlay(sc.image, r)
     assert ov.shape == sc.image.shape and ov.dtype == np.uint8
+    # a segment far outside the image is drawn clipped, a non-finite one is left out
+    extra = np.array([[0.0, 0.0, 1e9, 1e9], [np.nan, 0.0, 5.0, 5.0]])
+    odd = replace(r, segments=np.vstack([r.segments, extra]), vanishing=None)
+    assert overlay(sc.image, odd).shape == sc.image.shape
     view = reconstruction_view(r, size=(240, 320))
     assert view.shape == (240, 320, 3)
     assert len(np.unique(view.reshape(-1, 3), axis=0)) > 3      # something was drawn

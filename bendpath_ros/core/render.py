@@ -44,7 +44,8 @@ def _text(img, text, org, scale):
 
 
 def _pt(p, lim):
-    return (int(np.clip(round(p[0]), -lim, lim)), int(np.clip(round(p[1]), -lim, lim)))
+    # plain min / max: np.clip on two scalars costs more than the drawing call it feeds
+    return (int(min(max(round(p[0]), -lim), lim)), int(min(max(round(p[1]), -lim), lim)))
 
 
 def overlay(image: np.ndarray, result: SceneUnderstanding, alpha: float = 0.45
@@ -76,9 +77,11 @@ def overlay(image: np.ndarray, result: SceneUnderstanding, alpha: float = 0.45
     van = result.vanishing
     lab = van.segment_vp if van is not None and van.segment_vp.shape[0] == seg.shape[0] \
         else np.full(seg.shape[0], -1)
-    for sgm, k in zip(seg, lab, strict=True):
+    finite = np.all(np.isfinite(seg), axis=1)
+    ends = np.clip(np.round(seg[finite]), -lim, lim).astype(np.int64).tolist()
+    for (x1, y1, x2, y2), k in zip(ends, lab[finite].tolist(), strict=True):
         col = _VP_COLOURS[k] if 0 <= k < 3 else (0, 230, 230)
-        cv2.line(out, _pt(sgm[:2], lim), _pt(sgm[2:], lim), col, 1, cv2.LINE_AA)
+        cv2.line(out, (x1, y1), (x2, y2), col, 1, cv2.LINE_AA)
     if van is not None:
         for k, v in enumerate((van.mvp, van.vp2, van.vp3)):
             if abs(v[2]) > 1e-9:
