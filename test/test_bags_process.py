@@ -385,3 +385,14 @@ def test_no_mask_writes_the_same_slopes_and_advice_without_the_mask(drive, tmp_p
     assert all(row['mask_confidence'] == '' for row in rows)
     full_rows = list(csv.DictReader(whole.csv.open()))
     assert all(0.0 <= float(row['mask_confidence']) <= 1.0 for row in full_rows)
+
+
+def test_the_throughput_benchmark_times_every_pass_over_the_whole_bag(drive, tmp_path):
+    import os
+
+    from bendpath_ros.replay.bench import bag_process_throughput
+    cpus = os.sched_getaffinity(0)
+    passes = bag_process_throughput(drive, tmp_path / 'out', {min(cpus)}, passes=2)
+    assert [p.frames for p in passes] == [FRAMES, FRAMES]
+    assert all(p.wall_s > 0 and p.bag_s > 0 for p in passes)
+    assert os.sched_getaffinity(0) == cpus                  # the pinning is undone

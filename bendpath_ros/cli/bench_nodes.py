@@ -139,11 +139,12 @@ def _measure_size(args, label, out, perceive_cpus, own_cpus, say) -> dict:
         + (f'sustained {sustained:g} Hz with {steady.dropped} dropped and lag growth '
            f'{_ms(steady.lag_growth_ms)} ms' if sustained else
            'no rate tried kept the drops under 1 %'))
-    offline = bench.bag_process_throughput(bag, out / f'processed_{label}',
-                                           perceive_cpus, jobs=args.workers)
+    cold, *_, offline = bench.bag_process_throughput(bag, out / f'processed_{label}',
+                                                     perceive_cpus, jobs=args.workers)
     fps = offline.frames / offline.wall_s
     say(f'{label}: bag process {fps:.1f} frames/s = x{offline.realtime_factor:.2f} '
-        f'real time of the 30 Hz bag (baseline understand() alone: '
+        f'real time of the 30 Hz bag, second pass (first pass, with the imports: '
+        f'{cold.frames / cold.wall_s:.1f} frames/s; baseline understand() alone: '
         f'{1e3 / base_median:.1f} frames/s)')
     return {
         'baseline_understand_ms_median': base_median,
@@ -156,6 +157,7 @@ def _measure_size(args, label, out, perceive_cpus, own_cpus, say) -> dict:
         'sustained_hz': sustained,
         'bag_process_fps': fps,
         'bag_process_realtime_factor': offline.realtime_factor,
+        'bag_process_first_pass_fps': cold.frames / cold.wall_s,
     }
 
 

@@ -19,7 +19,8 @@ Every figure is measured in one run against a baseline of the same run:
 - **memory**: resident set (VmRSS) of each node, with the worker processes it started,
   sampled every 10 s during a long 30 Hz run (default 10 minutes);
 - **bag process**: frames per second and the factor relative to real time on a 30 Hz bag,
-  against the baseline pipeline time.
+  against the baseline pipeline time; from a second pass over the bag, the first (which
+  pays the process's imports and first calls, a large share on a short bag) beside it.
 
 ``perceive`` is pinned to one CPU (``perceive_cpu``); this process (player, recorder,
 baseline) runs on the other when there is one.  The frames are the synthetic drive,
@@ -207,12 +208,19 @@ def trial(bag_path: Path, work_dir: Path, domain_id: int, size, input_hz: float,
     return analyse(run, size, input_hz, duration_s)
 
 
-def bag_process_throughput(bag_path: Path, out: Path, cpus: set[int], jobs: int = 1):
-    """Run ``bag process --jobs jobs`` pinned to ``cpus``; return its summary."""
+def bag_process_throughput(bag_path: Path, out: Path, cpus: set[int], jobs: int = 1,
+                           passes: int = 2) -> list:
+    """Run ``bag process --jobs jobs`` pinned to ``cpus`` ``passes`` times; their summaries.
+
+    The first pass pays what a process pays once (module imports, first calls); on a bag
+    of a few dozen frames that is a large share of its time, so the later passes give the
+    rate a long bag is processed at.
+    """
     from bendpath_ros.bags.process import ProcessOptions, process_bag
     saved = os.sched_getaffinity(0)
     _affinity(cpus)
     try:
-        return process_bag(bag_path, out, ProcessOptions(overwrite=True, jobs=int(jobs)))
+        return [process_bag(bag_path, out, ProcessOptions(overwrite=True, jobs=int(jobs)))
+                for _ in range(max(1, int(passes)))]
     finally:
         _affinity(saved)
