@@ -594,20 +594,21 @@ def understand_bending(image: np.ndarray, config: PipelineConfig,
         start.vanishing, start.segments, start.shape, config.roll)
     if roll is None:
         return _bending_frame(image, config, exclude=exclude, start=start, timer=timer)
-    t0 = time.perf_counter()
+    first_ms = float(sum(timer.ms.values()))
+    timer = _Timer()
     level = level_rotation(start.shape, roll)
     levelled_image = rotate_image(image, level)
     levelled_exclude = None if exclude is None else rotate_image(
         np.asarray(exclude, np.uint8), level, nearest=True).astype(bool)
-    rotate_ms = (time.perf_counter() - t0) * 1e3
+    timer.lap('rotate')
     level_timer = _Timer()
     levelled = _bending_frame(levelled_image, config, exclude=levelled_exclude,
                               start=_levelled_start(start, level, config, level_timer),
                               timer=level_timer)
-    t0 = time.perf_counter()
+    timer.lap('levelled')
     out = map_back(levelled, cv2.invertAffineTransform(level), roll)
-    extra = rotate_ms + (time.perf_counter() - t0) * 1e3   # the levelled pass has its own
-    first_ms = float(sum(timer.ms.values()))
+    timer.lap('map_back')
+    extra = timer.ms['rotate'] + timer.ms['map_back']   # the levelled pass has its own
     return replace(out, timings_ms={'roll': first_ms + extra, **levelled.timings_ms})
 
 
@@ -636,6 +637,12 @@ def _frame_start(image: np.ndarray, config: PipelineConfig, segments: np.ndarray
         return None
     seg = detect_segments(image, config.lines) if segments is None else segments
     timer.lap('lines')
+    return _with_vanishing(shape, seg, config, timer)
+
+
+def _with_vanishing(shape: tuple[int, int], seg: np.ndarray, config: PipelineConfig,
+                    timer: _Timer) -> _FrameStart:
+    """Return the frame start of ``seg`` with its vanishing points (none below two segments)."""
     if seg.shape[0] < 2:
         return _FrameStart(shape, seg, None)
     van = estimate_vanishing_points(seg, shape, config.vanishing)
@@ -655,11 +662,7 @@ def _levelled_start(start: _FrameStart, level: np.ndarray, config: PipelineConfi
     """
     seg = rotate_segments(start.segments, level, start.shape, config.lines.min_length)
     timer.lap('lines')
-    if seg.shape[0] < 2:
-        return _FrameStart(start.shape, seg, None)
-    van = estimate_vanishing_points(seg, start.shape, config.vanishing)
-    timer.lap('vanishing')
-    return _FrameStart(start.shape, seg, van)
+    return _with_vanishing(start.shape, seg, config, timer)
 
 
 def _bending_frame(image: np.ndarray, config: PipelineConfig,

@@ -35,6 +35,7 @@ from __future__ import annotations
 import argparse
 import json
 import pprint
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +52,15 @@ from bendpath_ros.evaluation.slope_sets import format_reliability, reliability_t
 TABLE_FILE = Path(__file__).resolve().parents[1] / 'core' / '_mask_calibration_table.py'
 
 
+def _records_held_out(data: dict, holdout: tuple[str, ...], held_out_file: bool):
+    """Yield ``(record, held out)`` per frame of one records file (module docstring)."""
+    sequences = len(set(data.get('sequence') or [0]))
+    flags = data.get('held_out') or [False] * len(data['records'])
+    for rec, flag in zip(data['records'], flags, strict=False):
+        yield rec, (held_out_file or (sequences > 1 and bool(flag))
+                    or any(text in rec['id'] for text in holdout))
+
+
 def frame_samples(data: dict, method: str, source: str, holdout: tuple[str, ...] = (),
                   held_out_file: bool = False, variant: str | None = None) -> list[dict]:
     """Return ``{source, id, confidence, right, held_out}`` per frame of one records file.
@@ -58,10 +68,8 @@ def frame_samples(data: dict, method: str, source: str, holdout: tuple[str, ...]
     ``variant``: the frames of that camera variation (``mask_robustness --variants``)
     instead of the frames as they are: its masks, scored on the pixels it keeps.
     """
-    sequences = len(set(data.get('sequence') or [0]))
-    flags = data.get('held_out') or [False] * len(data['records'])
     out = []
-    for rec, flag in zip(data['records'], flags, strict=False):
+    for rec, held in _records_held_out(data, holdout, held_out_file):
         if variant is not None:
             got = rec.get('variants', {}).get(variant, {}).get(method)
             if got is None or 'confidence' not in got:
@@ -75,8 +83,6 @@ def frame_samples(data: dict, method: str, source: str, holdout: tuple[str, ...]
             right = fp == 0                       # no path in the truth: right when empty
         else:
             right = tp / (tp + fp + fn) >= MASK_EVENT_IOU
-        held = (held_out_file or (sequences > 1 and bool(flag))
-                or any(text in rec['id'] for text in holdout))
         out.append({'source': source, 'id': rec['id'], 'confidence': float(confidence),
                     'right': bool(right), 'held_out': held})
     return out
@@ -91,12 +97,8 @@ def surface_samples(data: dict, method: str, kind: str, source: str,
     :data:`SURFACE_EVENT_PRECISION` of its scored polygon pixels lie on the true path (a
     polygon wholly outside the scored pixels is left out); held out with its frame.
     """
-    sequences = len(set(data.get('sequence') or [0]))
-    flags = data.get('held_out') or [False] * len(data['records'])
     out = []
-    for rec, flag in zip(data['records'], flags, strict=False):
-        held = (held_out_file or (sequences > 1 and bool(flag))
-                or any(text in rec['id'] for text in holdout))
+    for rec, held in _records_held_out(data, holdout, held_out_file):
         for k, confidence, on_path, scored in rec.get('surfaces', {}).get(method, []):
             if k != kind or scored <= 0:
                 continue
@@ -155,7 +157,7 @@ def report(samples: list[dict], method: str, table: dict | None = None,
 
     ``table``: the maps to read the probability from (default the shipped ones);
     ``probability``: :func:`mask_probability` or, for surfaces (``method`` then a kind),
-    a ``(kind, score, table) -> probability`` reading of :func:`surface_probability`.
+    :func:`surface_probability` with its method bound (``(kind, score, table)``).
     """
     lines = []
     for held in (False, True):
@@ -243,8 +245,7 @@ def main(argv: list[str] | None = None) -> int:
         print(report(samples, method, table))
         print()
     for (method, kind), samples in by_kind.items():
-        print(report(samples, kind, surface_table,
-                     lambda k, v, t, m=method: surface_probability(m, k, v, t),
+        print(report(samples, kind, surface_table, partial(surface_probability, method),
                      f'{method} surfaces'))
         print()
     return 0
