@@ -392,6 +392,17 @@ bending:
   receding_floor_fallback: true
   # a surface whose bounding box overlaps a better one by more than this IoU is dropped [0.0, 1.0]
   overlap_iou: 0.5
+exposure:
+  # bring an under-exposed frame to a normal exposure before any stage (one gain for the whole frame)
+  enabled: true
+  # the frame's bright end: this percentile of the brightest colour channel [50.0, 100.0]
+  percentile: 99.0
+  # grey level the bright end is brought to [16.0, 255.0]
+  target: 200.0
+  # frames needing less gain than this are left as they are (normally exposed) [1.0, 16.0]
+  min_gain: 2.0
+  # largest gain applied (a nearly black frame stays dark) [1.0, 16.0]
+  max_gain: 4.0
 forest:
   # width of the downscaled working image (px) [32, 4096]
   work_width: 256

@@ -73,6 +73,10 @@ def test_camera_variations_move_image_and_labels_alike(name):
     lab[40:, 70:90] = True
     vi, vl = image_fn(img), label_fn(lab)
     assert vi.shape[:2] == vl.shape
+    if name == 'dark':                       # the light changes, not the geometry
+        assert (vl == lab).all() and vi.max() < 128
+        assert vi[..., 0][lab].mean() > vi[..., 0][~lab].mean() + 60
+        return
     # the label follows the image (nearest vs interpolated: the same pixels up to edges)
     agree = (vi[..., 0] > 127) == (vl > 0)
     assert agree.mean() > 0.97

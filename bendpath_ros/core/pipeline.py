@@ -49,6 +49,7 @@ from bendpath_ros.core.bending.manhattan import (
 from bendpath_ros.core.bending.pairs import PairConfig, build_pairs
 from bendpath_ros.core.bending.subclusters import SubClusterConfig, assign_subclusters
 from bendpath_ros.core.bending.surfaces import SurfaceConfig, combine
+from bendpath_ros.core.exposure import ExposureConfig, normalise_exposure
 from bendpath_ros.core.fence_posts import (
     PostConfig,
     PostSlope,
@@ -191,6 +192,9 @@ class PipelineConfig:
         'description': 'the slope decision over all cues (core.slope_cues)'})
     bending: BendingConfig = field(default_factory=BendingConfig, metadata={
         'description': 'bending method choices'})
+    exposure: ExposureConfig = field(default_factory=ExposureConfig, metadata={
+        'description': 'an under-exposed frame brought to a normal exposure before every '
+                       'method (beyond the papers)'})
     forest: ForestConfig = field(default_factory=ForestConfig, metadata={
         'description': 'forest road method (seed 001: trunks, contour and evidence lines)'})
     roll: RollConfig = field(default_factory=RollConfig, metadata={
@@ -251,6 +255,7 @@ def understand(image: np.ndarray, method: str = 'auto',
     """
     img = validate_image(image)
     cfg = config or PipelineConfig()
+    img = normalise_exposure(img, getattr(cfg, 'exposure', None))
     name = method
     if name == 'auto' and 'auto' not in METHODS:
         name = 'bending'

@@ -16,7 +16,9 @@ mask (:mod:`bendpath_ros.evaluation.baselines`) of the same run beside it:
     Per split: dataset path IoU and strict IoU (ycor label 1 only).
 (b) **Camera variations** (:data:`VARIANTS`): a 4:3 centre crop, resizes to 640x480 and
     1280x720, a roll of +-5 degrees (image and truth rotated about the centre; pixels
-    rotated in from outside are ignored) and the bottom 15 % (the hood) cut away.  The
+    rotated in from outside are ignored), the bottom 15 % (the hood) cut away and the
+    frame under-exposed (``dark``: 0.35 of the light plus noise, as
+    :mod:`bendpath_ros.evaluation.degrade` darkens the slope sets).  The
     method runs on the changed image; the truth and the method's mask of the *unmodified*
     frame are carried into the changed frame by the same transformation (nearest
     neighbour), and both are scored on the pixels common to the two frames: the changed
@@ -58,6 +60,7 @@ import numpy as np
 
 from bendpath_ros.evaluation.baselines import AverageAccumulator
 from bendpath_ros.evaluation.datasets import Frame, Truth, open_dataset, read_label_png
+from bendpath_ros.evaluation.degrade import DEGRADATIONS
 from bendpath_ros.evaluation.metrics import confusion
 
 __all__ = ['MAX_GAP', 'VARIANTS', 'BASELINE', 'sequences_of', 'fixed_split',
@@ -67,7 +70,7 @@ __all__ = ['MAX_GAP', 'VARIANTS', 'BASELINE', 'sequences_of', 'fixed_split',
 MAX_GAP = 8
 #: Camera variations, in table order.
 VARIANTS = ('crop 4:3', 'resize 640x480', 'resize 1280x720', 'roll +5', 'roll -5',
-            'hood cut 15%')
+            'hood cut 15%', 'dark')
 #: Name of the fixed-average-mask row.
 BASELINE = 'fixed mask (LOO)'
 #: Methods the command knows.
@@ -191,6 +194,12 @@ def camera_variant(name: str, shape: tuple[int, int]
         def cut(a):  # noqa: E306
             return np.ascontiguousarray(a[:keep])
         return cut, cut
+    if name == 'dark':
+        # the slope scorer's under-exposure (evaluation.degrade): the same pixels, 0.35 of
+        # the light plus sensor noise; the noise's seed is fixed, so every run sees the same
+        def dark(a):  # noqa: E306
+            return DEGRADATIONS['dark'](a, np.random.default_rng(0)) if a.ndim == 3 else a
+        return dark, lambda a: a
     raise ValueError(f'unknown camera variation {name!r}; known: {VARIANTS}')
 
 
