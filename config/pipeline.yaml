@@ -403,6 +403,13 @@ exposure:
   min_gain: 2.0
   # largest gain applied (a nearly black frame stays dark) [1.0, 16.0]
   max_gain: 4.0
+working_size:
+  # process a soft frame (one with little detail in its finest octave) at half its size
+  enabled: true
+  # a frame is soft when its finest octave's detail is below this fraction of the next octave's [0.0, 1.0]
+  soft_ratio: 0.25
+  # a frame is only halved while its longer side stays at least this (px) [32, 100000]
+  min_side: 640
 forest:
   # width of the downscaled working image (px) [32, 4096]
   work_width: 256

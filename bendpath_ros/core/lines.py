@@ -28,6 +28,7 @@ __all__ = [
     'LineConfig', 'detect_segments', 'prepare_grey', 'prepare_bgr', 'segment_midpoints',
     'segment_lengths', 'segment_directions', 'segment_angles', 'segments_to_lines',
     'intersect_lines', 'normalize_points', 'projection_angle', 'filter_segments',
+    'affine_points', 'affine_homogeneous', 'affine_segments',
 ]
 
 
@@ -546,3 +547,21 @@ def projection_angle(points: np.ndarray, corners: np.ndarray) -> np.ndarray:
             beta = np.where(vertical & (p[..., 2] == 0), np.pi / 2, beta)
         beta = np.where(vertical & (dy == 0), 0.0, beta)
     return np.asarray(beta, dtype=np.float64)
+
+
+def affine_points(affine: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Map ``(N, 2)`` (or ``(2,)``) image points by a 2x3 affine."""
+    xy = np.asarray(xy, dtype=np.float64)
+    return xy @ affine[:, :2].T + affine[:, 2]
+
+
+def affine_homogeneous(affine: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Map homogeneous points ``(N, 3)`` / ``(3,)`` by a 2x3 affine (points at infinity too)."""
+    full = np.vstack([affine, [0.0, 0.0, 1.0]])
+    return normalize_points(np.asarray(points, dtype=np.float64) @ full.T)
+
+
+def affine_segments(affine: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """Map segments ``(N, 4)`` ``[x1, y1, x2, y2]`` by a 2x3 affine (both ends)."""
+    seg = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
+    return np.hstack([affine_points(affine, seg[:, :2]), affine_points(affine, seg[:, 2:])])

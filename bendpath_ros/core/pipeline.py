@@ -122,6 +122,7 @@ from bendpath_ros.core.vanishing import (
     default_vanishing_points,
     estimate_vanishing_points,
 )
+from bendpath_ros.core.working_size import WorkingSizeConfig, to_camera, to_working, working_scale
 
 __all__ = ['PipelineConfig', 'BendingConfig', 'understand', 'register_method', 'METHODS',
            'validate_image']
@@ -195,6 +196,9 @@ class PipelineConfig:
     exposure: ExposureConfig = field(default_factory=ExposureConfig, metadata={
         'description': 'an under-exposed frame brought to a normal exposure before every '
                        'method (beyond the papers)'})
+    working_size: WorkingSizeConfig = field(default_factory=WorkingSizeConfig, metadata={
+        'description': 'a soft frame processed at the resolution its detail has (beyond the '
+                       'papers)'})
     forest: ForestConfig = field(default_factory=ForestConfig, metadata={
         'description': 'forest road method (seed 001: trunks, contour and evidence lines)'})
     roll: RollConfig = field(default_factory=RollConfig, metadata={
@@ -241,6 +245,13 @@ def understand(image: np.ndarray, method: str = 'auto',
         from a seed keep it out of the seed; the path labels of every method's mask are
         cleared there.  None (a single image): nothing excluded.
 
+    An under-exposed frame is first brought to a normal exposure
+    (:mod:`~bendpath_ros.core.exposure`), and a soft frame of 1280 px or more whose finest
+    octave holds no detail is processed at half its size
+    (:mod:`~bendpath_ros.core.working_size`; ``details['work_scale']``, the stage drawings
+    of ``details`` then in those pixels, ``timings_ms['working_size']``); the result is in
+    the input's pixels either way.
+
     Returns
     -------
     SceneUnderstanding
@@ -261,12 +272,20 @@ def understand(image: np.ndarray, method: str = 'auto',
         name = 'bending'
     if name not in METHODS:
         raise ValueError(f'unknown method {method!r}; known: {sorted(METHODS)}')
-    if exclude is None:
-        result = METHODS[name](img, cfg)
-    else:
+    if exclude is not None:
         exclude = np.asarray(exclude, bool)
         if exclude.shape != img.shape[:2]:
             raise ValueError(f'exclude has shape {exclude.shape}, the image {img.shape[:2]}')
+    shape = (int(img.shape[0]), int(img.shape[1]))
+    t0 = time.perf_counter()
+    scale = working_scale(img, getattr(cfg, 'working_size', None))
+    if scale != (1.0, 1.0):
+        img, exclude, focal = to_working(img, exclude, cfg.slope.focal_px, scale)
+        cfg = replace(cfg, slope=replace(cfg.slope, focal_px=focal))
+    scale_ms = (time.perf_counter() - t0) * 1e3
+    if exclude is None:
+        result = METHODS[name](img, cfg)
+    else:
         run = METHODS[name]
         result = run(img, cfg, exclude=exclude) if takes_exclude(run) else run(img, cfg)
         path = np.isin(result.mask, PATH_LABELS) & exclude
@@ -276,6 +295,11 @@ def understand(image: np.ndarray, method: str = 'auto',
             result = replace(result, mask=mask)
     if method == 'auto' and name != 'auto':
         result = replace(result, details={**result.details, 'auto_fallback': name})
+    if scale != (1.0, 1.0):
+        t0 = time.perf_counter()
+        result = to_camera(result, shape, scale)
+        scale_ms += (time.perf_counter() - t0) * 1e3
+        result = replace(result, timings_ms={'working_size': scale_ms, **result.timings_ms})
     return result
 
 

@@ -88,15 +88,7 @@ def overlay(image: np.ndarray, result: SceneUnderstanding, alpha: float = 0.45
                 p = v[:2] / v[2]
                 if -w < p[0] < 2 * w and -h < p[1] < 2 * h:
                     cv2.drawMarker(out, _pt(p, lim), _VP_COLOURS[k], cv2.MARKER_CROSS, 18, 2)
-    cand = result.details.get('slope_candidates') if result.details else None
-    if cand is not None and len(cand.psi):
-        for p, src in zip(cand.psi[:40], cand.source[:40], strict=True):
-            if abs(p[2]) > 1e-9 and src == 0:
-                cv2.drawMarker(out, _pt(p[:2] / p[2], lim), (255, 0, 255),
-                               cv2.MARKER_DIAMOND, 10, 1)
-    _draw_outline(out, result.details.get('outline_slope') if result.details else None, lim)
-    _draw_posts(out, result.details.get('post_slope') if result.details else None, lim)
-    _draw_skyline(out, result.details.get('skyline_slope') if result.details else None)
+    _draw_stages(out, result.details or {})
     scale = max(0.4, min(w, h) / 700.0)
     g_txt = 'n/a' if result.slope_rad is None else f'{np.rad2deg(result.slope_rad):+.1f} deg'
     d = result.slope_decision
@@ -104,6 +96,34 @@ def overlay(image: np.ndarray, result: SceneUnderstanding, alpha: float = 0.45
     _text(out, f'{result.method}: slope {g_txt}  motion {result.motion}  '
                f'conf {result.slope_confidence:.2f}{src}', (8, int(22 * scale / 0.6)), scale)
     return out
+
+
+def _draw_stages(out: np.ndarray, details) -> None:
+    """Draw the slope stages' drawings of ``details`` (candidates, outline, posts, skyline).
+
+    They are in the pixels the stages ran at: a frame processed at a working size
+    (``details['work_scale']``, :mod:`bendpath_ros.core.working_size`) has them drawn on a
+    layer of that size, scaled up to the image and laid over it.
+    """
+    h, w = out.shape[:2]
+    sx, sy = details.get('work_scale', (1.0, 1.0))
+    scaled = (sx, sy) != (1.0, 1.0)
+    size = (max(int(round(w * sx)), 1), max(int(round(h * sy)), 1))
+    layer = np.zeros((size[1], size[0], 3), np.uint8) if scaled else out
+    lim = 8 * max(layer.shape[:2])
+    cand = details.get('slope_candidates')
+    if cand is not None and len(cand.psi):
+        for p, src in zip(cand.psi[:40], cand.source[:40], strict=True):
+            if abs(p[2]) > 1e-9 and src == 0:
+                cv2.drawMarker(layer, _pt(p[:2] / p[2], lim), (255, 0, 255),
+                               cv2.MARKER_DIAMOND, 10, 1)
+    _draw_outline(layer, details.get('outline_slope'), lim)
+    _draw_posts(layer, details.get('post_slope'), lim)
+    _draw_skyline(layer, details.get('skyline_slope'))
+    if scaled:
+        big = cv2.resize(layer, (w, h), interpolation=cv2.INTER_NEAREST)
+        drawn = big.any(axis=2)
+        out[drawn] = big[drawn]
 
 
 def _draw_outline(out: np.ndarray, outline, lim: int) -> None:

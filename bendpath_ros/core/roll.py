@@ -29,7 +29,7 @@ import cv2
 import numpy as np
 
 from bendpath_ros.core._config import param
-from bendpath_ros.core.lines import normalize_points
+from bendpath_ros.core.lines import affine_homogeneous, affine_points, affine_segments
 from bendpath_ros.core.types import SceneUnderstanding, Surface, VanishingPoints
 
 __all__ = ['RollConfig', 'camera_roll_deg', 'vertical_lean_deg', 'roll_to_correct',
@@ -152,7 +152,7 @@ def rotate_segments(segments: np.ndarray, affine: np.ndarray, shape: tuple[int, 
     Returns ``(M, 4)`` float64, longest first (the order :func:`detect_segments` gives).
     """
     seg = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
-    p1, p2 = _points(affine, seg[:, :2]), _points(affine, seg[:, 2:])
+    p1, p2 = affine_points(affine, seg[:, :2]), affine_points(affine, seg[:, 2:])
     d = p2 - p1
     h, w = shape
     # p * t <= q for each of the four sides: -x <= 0, x <= W-1, -y <= 0, y <= H-1
@@ -170,14 +170,14 @@ def rotate_segments(segments: np.ndarray, affine: np.ndarray, shape: tuple[int, 
     return np.ascontiguousarray(out[keep][order])
 
 
-def _points(affine: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    xy = np.asarray(xy, dtype=np.float64)
-    return xy @ affine[:, :2].T + affine[:, 2]
-
-
-def _homogeneous(affine: np.ndarray, p: np.ndarray) -> np.ndarray:
-    full = np.vstack([affine, [0.0, 0.0, 1.0]])
-    return normalize_points(np.asarray(p, dtype=np.float64) @ full.T)
+def map_vanishing(affine: np.ndarray, van: VanishingPoints | None) -> VanishingPoints | None:
+    """Map the vanishing points (MVP, VP2, VP3 and every other one) by a 2x3 affine."""
+    if van is None:
+        return None
+    return replace(van, mvp=affine_homogeneous(affine, van.mvp),
+                   vp2=affine_homogeneous(affine, van.vp2),
+                   vp3=affine_homogeneous(affine, van.vp3),
+                   vps=affine_homogeneous(affine, van.vps).reshape(-1, 3))
 
 
 def _surface(affine: np.ndarray, s: Surface) -> Surface:
@@ -185,7 +185,7 @@ def _surface(affine: np.ndarray, s: Surface) -> Surface:
     if s.quad_3d is not None:
         quad = np.array(s.quad_3d, dtype=np.float64)
         quad[:, :2] = quad[:, :2] @ affine[:, :2].T    # the rotation about the optical axis
-    return replace(s, polygon=_points(affine, s.polygon), quad_3d=quad)
+    return replace(s, polygon=affine_points(affine, s.polygon), quad_3d=quad)
 
 
 def map_back(result: SceneUnderstanding, affine: np.ndarray, roll_deg: float
@@ -198,13 +198,8 @@ def map_back(result: SceneUnderstanding, affine: np.ndarray, roll_deg: float
     (outline track, posts, skyline) are dropped rather than drawn rolled;
     ``details['roll_deg']`` records the roll.
     """
-    seg = np.asarray(result.segments, dtype=np.float64).reshape(-1, 4)
-    seg = np.hstack([_points(affine, seg[:, :2]), _points(affine, seg[:, 2:])])
-    van = result.vanishing
-    if van is not None:
-        van = replace(van, mvp=_homogeneous(affine, van.mvp), vp2=_homogeneous(affine, van.vp2),
-                      vp3=_homogeneous(affine, van.vp3),
-                      vps=_homogeneous(affine, van.vps).reshape(-1, 3))
+    seg = affine_segments(affine, result.segments)
+    van = map_vanishing(affine, result.vanishing)
     details = dict(result.details)
     if details.get('outline_surface') is not None:
         details['outline_surface'] = _surface(affine, details['outline_surface'])
