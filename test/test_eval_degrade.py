@@ -25,8 +25,12 @@ STEP[:, 40:] = 200                      # a vertical edge between two flat regio
 def test_each_degradation_does_what_its_name_says():
     rng_free = {name: degrade(STEP, name, 'k') for name in DEGRADATIONS}
     for name, out in rng_free.items():
-        assert out.shape == STEP.shape and out.dtype == np.uint8, name
+        shape = (120, 160, 3) if name == 'soft' else STEP.shape   # soft: twice the pixels
+        assert out.shape == shape and out.dtype == np.uint8, name
         np.testing.assert_array_equal(out, degrade(STEP, name, 'k'))     # deterministic
+    soft = rng_free['soft'][:, :, 0].astype(int)
+    assert soft[60, 70] == 60 and soft[60, 90] == 200                  # flat beyond the edge
+    assert 60 < soft[60, 79] < 200 and (soft == soft[60]).all()         # one pixel's ramp
     blur = rng_free['blur'][:, :, 0].astype(int)
     assert blur[30, 35] == 60 and blur[30, 44] == 200                  # flat beyond 4 px
     assert 60 < blur[30, 39] < 200 and 60 < blur[30, 41] < 200         # the edge is smeared

@@ -82,7 +82,8 @@ def test_camera_variations_move_image_and_labels_alike(name):
     assert agree.mean() > 0.97
     inside = label_fn(np.ones((h, w), np.uint8))
     expect = {'crop 4:3': (60, 80), 'resize 640x480': (480, 640),
-              'resize 1280x720': (720, 1280), 'hood cut 15%': (51, 160)}
+              'resize 1280x720': (720, 1280), 'hood cut 15%': (51, 160),
+              'soft 2x': (120, 320)}
     if name in expect:
         assert vl.shape == expect[name] and inside.all()
     else:                                     # a roll keeps the size, corners come from outside

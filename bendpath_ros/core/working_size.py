@@ -7,16 +7,19 @@ at twice the resolution its optics or its compression resolve, a driver that ups
 digital zoom -- gives edges spread over twice the pixels, and those stages lose them: the
 slope set's frames and our generator's, upsampled by 2, had the slope advice right on
 markedly fewer frames than the same frames at their own size, with dangerous errors among
-them (docs/experiments.md, "Working size").  A sharp frame of the same size does as well
-as or better than at half its size, so only soft ones are reduced.
+them (docs/experiments.md, session 22, "Working size").  A sharp frame of the same size
+does as well as or better than at half its size, so only soft ones are reduced.
 
 :func:`softness_ratio` compares the frame's finest octave of detail with the next one:
 the mean squared difference between the frame and its halved-then-restored copy, over the
 same measure of the halved frame.  Natural images have about as much detail per octave
-(ratios of 0.38-1.3 on the real and rendered sets); a frame upsampled by 2 has almost none
-in its finest octave (0.10-0.23).  :func:`working_scale` halves a frame whose ratio is below
-``soft_ratio`` as long as its longer side stays at least ``min_side`` (the size the stages
-are scaled for), so frames of 640x480 and smaller are never reduced and pay nothing.
+(the real sets' frames 0.31-1.28, the generator's at 640x480 to 1920x1080 0.64-1.78); a
+frame upsampled by 2 has almost none in its finest octave (0.09-0.23).  Rendered frames
+can be soft at their own size too (the independent renderer's 640x480 frames go down to
+0.19), which is why a frame is only halved where the half keeps the size the stages are
+scaled for: :func:`working_scale` halves a frame whose ratio is below ``soft_ratio`` as
+long as its longer side stays at least ``min_side``, so frames below 1280 px are never
+reduced and pay nothing.
 
 :func:`to_working` resizes the frame (area interpolation), the static-region mask and a
 known focal length; :func:`to_camera` maps the result back to the camera's pixels.  The

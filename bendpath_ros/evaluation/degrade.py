@@ -1,11 +1,13 @@
-"""What a field camera does to a frame: motion blur, compression, noise, exposure, roll.
+"""What a field camera does to a frame: blur, softness, compression, noise, exposure, roll.
 
 Slope sets (:mod:`.slope_sets`) are rendered or recorded under good conditions; a robot's
 camera also gives frames blurred by a bumpy ride, compressed by its driver, noisy at dusk,
-too dark or too bright.  ``resave`` (JPEG at quality 95 once more) is the control: a
-change of the pixels no one would notice, which shows how much of a set's figures depends on
-the exact pixels of its files.  :func:`degraded_frames` makes such copies of a slope set's
-frames, written as files, so that every consumer reads them the same way: the scorer
+too dark or too bright, or more pixels than its optics resolve (``soft``: the frame
+upsampled by 2, the only degradation that changes the size).  ``resave`` (JPEG at
+quality 95 once more) is the control: a change of the pixels no one would notice, which
+shows how much of a set's figures depends on the exact pixels of its files.
+:func:`degraded_frames` makes such copies of a slope set's frames, written as files, so
+that every consumer reads them the same way: the scorer
 (``bendpath eval-slope --degrade``), the calibration fit
 (``python -m bendpath_ros.evaluation.slope_calibration --degrade``) and a baseline
 checkout that knows nothing of this module.
@@ -84,6 +86,12 @@ def _zoomed(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return _rotate_zoom(image, 6.0, rotate=False)
 
 
+def _soft(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Upsample by 2 (bilinear): twice the pixels, no more detail (a soft camera)."""
+    h, w = image.shape[:2]
+    return cv2.resize(image, (2 * w, 2 * h), interpolation=cv2.INTER_LINEAR)
+
+
 def _rotate_zoom(image: np.ndarray, degrees: float, rotate: bool = True) -> np.ndarray:
     h, w = image.shape[:2]
     a = np.radians(abs(degrees))
@@ -94,10 +102,11 @@ def _rotate_zoom(image: np.ndarray, degrees: float, rotate: bool = True) -> np.n
                           borderMode=cv2.BORDER_REPLICATE)
 
 
-#: Name -> function ``(uint8 image, rng) -> uint8 image`` of the same shape.
+#: Name -> function ``(uint8 image, rng) -> uint8 image`` of the same shape (``soft``: twice
+#: the height and width).
 DEGRADATIONS: dict[str, Callable[[np.ndarray, np.random.Generator], np.ndarray]] = {
     'blur': _motion_blur, 'noise': _noise, 'jpeg': _jpeg, 'dark': _dark, 'bright': _bright,
-    'roll': _rolled, 'zoom': _zoomed, 'resave': _resaved,
+    'roll': _rolled, 'zoom': _zoomed, 'resave': _resaved, 'soft': _soft,
 }
 
 

@@ -18,7 +18,8 @@ mask (:mod:`bendpath_ros.evaluation.baselines`) of the same run beside it:
     1280x720, a roll of +-5 degrees (image and truth rotated about the centre; pixels
     rotated in from outside are ignored), the bottom 15 % (the hood) cut away and the
     frame under-exposed (``dark``: 0.35 of the light plus noise, as
-    :mod:`bendpath_ros.evaluation.degrade` darkens the slope sets).  The
+    :mod:`bendpath_ros.evaluation.degrade` darkens the slope sets) and a soft camera
+    (``soft 2x``: upsampled by 2, as ``degrade``'s ``soft``).  The
     method runs on the changed image; the truth and the method's mask of the *unmodified*
     frame are carried into the changed frame by the same transformation (nearest
     neighbour), and both are scored on the pixels common to the two frames: the changed
@@ -70,7 +71,7 @@ __all__ = ['MAX_GAP', 'VARIANTS', 'BASELINE', 'sequences_of', 'fixed_split',
 MAX_GAP = 8
 #: Camera variations, in table order.
 VARIANTS = ('crop 4:3', 'resize 640x480', 'resize 1280x720', 'roll +5', 'roll -5',
-            'hood cut 15%', 'dark')
+            'hood cut 15%', 'dark', 'soft 2x')
 #: Name of the fixed-average-mask row.
 BASELINE = 'fixed mask (LOO)'
 #: Methods the command knows.
@@ -200,6 +201,10 @@ def camera_variant(name: str, shape: tuple[int, int]
         def dark(a):  # noqa: E306
             return DEGRADATIONS['dark'](a, np.random.default_rng(0)) if a.ndim == 3 else a
         return dark, lambda a: a
+    if name == 'soft 2x':
+        return (lambda a: DEGRADATIONS['soft'](a, np.random.default_rng(0)),
+                lambda a: cv2.resize(a.astype(np.uint8), (2 * w, 2 * h),
+                                     interpolation=cv2.INTER_NEAREST))
     raise ValueError(f'unknown camera variation {name!r}; known: {VARIANTS}')
 
 
