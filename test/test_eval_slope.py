@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import cv2
+import numpy as np
 import pytest
 
 from bendpath_ros.core.synthetic import random_spec, render_scene
@@ -15,6 +16,7 @@ from bendpath_ros.evaluation.slope_calibration import fit_logistic, source_weigh
 from bendpath_ros.evaluation.slope_sets import (
     open_slope_set,
     reliability_table,
+    rendered_frames,
     score,
     truth_motion,
 )
@@ -94,6 +96,26 @@ def test_open_slope_set_reads_both_layouts(level_folder):
     assert math.isclose(gen[1].truth_deg, math.degrees(random_spec(7001).slope_rad))
     with pytest.raises(ValueError, match='truth.json'):
         open_slope_set(str(root.parent))
+
+
+def test_generator_frames_at_another_camera_size(tmp_path):
+    # gen:SEED:N:WxH: the same scenes through a camera of that size, the same horizontal
+    # field of view (focal scaled with the width), the same truth
+    (small,) = open_slope_set('gen:7002:1:320x180')
+    (native,) = open_slope_set('gen:7002:1')
+    assert small.truth_deg == native.truth_deg and small.key == native.key
+    img = small.load()
+    assert img.shape == (180, 320, 3)
+    spec = random_spec(7002)
+    assert native.load().shape == (spec.height, spec.width, 3)
+    for bad in ('gen:7002:1:320', 'gen:7002:1:8x8', 'gen:7002:1:axb', 'gen:1:2:3x4:5'):
+        with pytest.raises(ValueError, match='WxH'):
+            open_slope_set(bad)
+    # a baseline renders by seed at its own size: such frames reach it as files
+    (copy,) = rendered_frames([small], tmp_path)
+    assert copy.gen_seed == -1 and copy.image_path
+    np.testing.assert_array_equal(copy.load(), img)
+    assert rendered_frames([native], tmp_path) == [native]
 
 
 def test_eval_slope_command_prints_and_writes_the_scores(level_folder, tmp_path):

@@ -16,8 +16,9 @@ from bendpath_ros.cli.segment import add_pipeline_config_argument
 from bendpath_ros.evaluation.degrade import DEGRADATIONS, degraded_frames
 
 DESCRIPTION = """\
-Score the frame slope (method auto) on slope sets in any of three layouts: gen:SEED[:N]
-(N frames of our generator, default 200), a slope-dev style folder (truth.json with
+Score the frame slope (method auto) on slope sets in any of three layouts: gen:SEED[:N[:WxH]]
+(N frames of our generator, default 200, rendered at WxH, default 640x480, with the focal
+length scaled to the width), a slope-dev style folder (truth.json with
 camera entries, <stem>.jpg) or a kitti-level-dev style folder (truth.json, <stem>.png).
 Per set: frames scored; Table 3 motion right on |G| > 3 deg (an answer of "no slope"
 counts as not right); flat frames (|G| <= 1.5 deg) kept flat; frames answered; confident
@@ -59,7 +60,8 @@ def register(subparsers, name: str = 'eval-slope', summary: str = '') -> None:
     """Add the ``eval-slope`` subcommand to ``subparsers``."""
     p = subparsers.add_parser(name, help=summary, description=DESCRIPTION,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('sets', nargs='+', metavar='SET', help='gen:SEED[:N] or a folder')
+    p.add_argument('sets', nargs='+', metavar='SET',
+                   help='gen:SEED[:N[:WxH]] or a folder')
     p.add_argument('--min-confidence', type=float, default=None,
                    help="confidence of a 'confident' false alarm (default: the advisor's "
                         'min_confidence)')
@@ -136,8 +138,9 @@ def run(args) -> int:
           'confident false alarms | dangerous | median \\|error\\| 3-6 / 6-9 / >= 9 |')
     print('|---|---|---|---|---|---|---|---|')
     # degraded copies are written to a temporary folder for this run (the baseline reads them)
-    with (tempfile.TemporaryDirectory(prefix='bendpath-degrade-') if args.degrade
-          else contextlib.nullcontext()) as tmp:
+    sized = any(spec.startswith('gen:') and spec.count(':') == 3 for spec in args.sets)
+    with (tempfile.TemporaryDirectory(prefix='bendpath-degrade-')
+          if args.degrade or (sized and args.baseline) else contextlib.nullcontext()) as tmp:
         return _score_sets(args, min_conf, tmp)
 
 
@@ -152,6 +155,7 @@ def _score_sets(args, min_conf: float, tmp: str | None) -> int:
         evaluate_frames,
         format_score,
         open_slope_set,
+        rendered_frames,
         score,
     )
     out = {}
@@ -164,6 +168,8 @@ def _score_sets(args, min_conf: float, tmp: str | None) -> int:
             return 1
         if args.degrade:
             frames = degraded_frames(frames, args.degrade, Path(tmp) / _spec_dir(spec))
+        elif tmp is not None:           # generator frames of another size reach the baseline
+            frames = rendered_frames(frames, Path(tmp) / _spec_dir(spec))      # as files
         records = evaluate_frames(frames, 'auto', args.jobs, config=args.pipeline_config)
         all_records += records
         s = score(records, min_conf)

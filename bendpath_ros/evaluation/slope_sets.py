@@ -2,9 +2,11 @@
 
 Layouts (:func:`open_slope_set` detects them):
 
-``gen:SEED[:N]``
+``gen:SEED[:N[:WxH]]``
     ``N`` (default 200) frames of our generator, ``random_spec(SEED + i)``, rendered on
-    the fly; truth = the scene's slope.  Split = ``SEED``.
+    the fly; truth = the scene's slope.  Split = ``SEED``.  ``WxH`` renders them at that
+    size (default 640x480) with the focal length scaled by ``W / 640`` (the same
+    horizontal field of view, a camera of another resolution or aspect).
 slope-dev style folder
     ``truth.json`` ``{stem: {"slope_deg", "camera": {...}, ...}}`` and ``<stem>.jpg`` /
     ``.png`` (an independent renderer).  Split = the stem's second field (its seed).
@@ -25,6 +27,7 @@ reliability table of the confidence.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections.abc import Sequence
@@ -33,8 +36,9 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ['SlopeFrame', 'open_slope_set', 'truth_motion', 'evaluate_frames', 'score',
-           'reliability_table', 'format_reliability', 'RANGES_DEG', 'format_score']
+__all__ = ['SlopeFrame', 'open_slope_set', 'rendered_frames', 'truth_motion',
+           'evaluate_frames', 'score', 'reliability_table', 'format_reliability',
+           'RANGES_DEG', 'format_score']
 
 #: Ranges of the true |slope| (deg) for the median error table.
 RANGES_DEG = ((3.0, 6.0), (6.0, 9.0), (9.0, 90.0))
@@ -50,13 +54,19 @@ class SlopeFrame:
     split: str
     image_path: str = ''
     gen_seed: int = -1
+    gen_size: tuple[int, int] | None = None
 
     def load(self) -> np.ndarray:
-        """Return the BGR image (rendered for generator frames)."""
+        """Return the BGR image (rendered for generator frames, at ``gen_size`` (W, H))."""
         import cv2
         if self.gen_seed >= 0:
             from bendpath_ros.core.synthetic import random_spec, render_scene
-            return render_scene(random_spec(self.gen_seed)).image
+            spec = random_spec(self.gen_seed)
+            if self.gen_size is not None:
+                w, h = self.gen_size
+                spec = dataclasses.replace(spec, width=w, height=h,
+                                           focal_px=spec.focal_px * w / spec.width)
+            return render_scene(spec).image
         img = cv2.imread(self.image_path, cv2.IMREAD_UNCHANGED)  # grey stays grey, as a camera
         if img is None:
             raise ValueError(f'{self.image_path}: cannot read the image')
@@ -80,16 +90,47 @@ def truth_motion(slope_deg: float | None) -> str | None:
 
 def _generated(spec: str) -> list[SlopeFrame]:
     parts = spec.split(':')
-    if len(parts) not in (2, 3):
-        raise ValueError(f'{spec!r}: expected gen:SEED or gen:SEED:N')
-    seed, n = int(parts[1]), int(parts[2]) if len(parts) == 3 else 200
+    size = None
+    try:
+        if len(parts) not in (2, 3, 4):
+            raise ValueError
+        seed, n = int(parts[1]), int(parts[2]) if len(parts) >= 3 else 200
+        if len(parts) == 4:
+            w, h = (int(v) for v in parts[3].lower().split('x'))
+            if not (16 <= w <= 8192 and 16 <= h <= 8192):
+                raise ValueError
+            size = (w, h)
+    except ValueError:
+        raise ValueError(f'{spec!r}: expected gen:SEED, gen:SEED:N or gen:SEED:N:WxH '
+                         '(16-8192 px)') from None
     from bendpath_ros.core.synthetic import random_spec
     frames = []
     for i in range(n):
         s = random_spec(seed + i)
         frames.append(SlopeFrame(spec, str(seed + i), math.degrees(s.slope_rad), str(seed),
-                                 gen_seed=seed + i))
+                                 gen_seed=seed + i, gen_size=size))
     return frames
+
+
+def rendered_frames(frames: Sequence[SlopeFrame], folder: Path) -> list[SlopeFrame]:
+    """Write generator frames rendered at another size to ``folder`` (PNG); read them there.
+
+    A baseline checkout renders a generator frame by its seed at its own default size, so
+    frames of ``gen:SEED:N:WxH`` reach it as files; other frames are returned as they are.
+    """
+    import cv2
+    folder = Path(folder)
+    out = []
+    for f in frames:
+        if f.gen_seed < 0 or f.gen_size is None:
+            out.append(f)
+            continue
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f'gen_{f.gen_seed}_{f.gen_size[0]}x{f.gen_size[1]}.png'
+        if not cv2.imwrite(str(path), f.load()):
+            raise OSError(f'cannot write {path}')
+        out.append(dataclasses.replace(f, image_path=str(path), gen_seed=-1, gen_size=None))
+    return out
 
 
 def _folder(root: Path) -> list[SlopeFrame]:
@@ -117,12 +158,12 @@ def _folder(root: Path) -> list[SlopeFrame]:
 
 
 def open_slope_set(spec: str) -> list[SlopeFrame]:
-    """Return the frames of a slope set: ``gen:SEED[:N]`` or a folder with ``truth.json``."""
+    """Return the frames of a slope set: ``gen:SEED[:N[:WxH]]`` or a folder with ``truth.json``."""
     if spec.startswith('gen:'):
         return _generated(spec)
     root = Path(spec)
     if not root.is_dir():
-        raise ValueError(f'{spec}: not a folder and not gen:SEED[:N]')
+        raise ValueError(f'{spec}: not a folder and not gen:SEED[:N[:WxH]]')
     return _folder(root)
 
 
