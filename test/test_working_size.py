@@ -100,3 +100,21 @@ def test_the_overlay_of_a_halved_frame_has_the_frames_size():
     assert changed[soft.shape[0] // 2:, soft.shape[1] // 2:].any()
     unscaled = dataclasses.replace(cfg, working_size=WorkingSizeConfig(enabled=False))
     assert understand(soft, 'bending', unscaled).details.get('work_scale') is None
+
+
+def test_a_known_focal_length_is_scaled_with_the_frame():
+    # the camera's focal length (camera_info, --focal) is in the input's pixels: the halved
+    # frame is the image of a camera with half that focal length, so the slope of the soft
+    # copy is the slope of its working frame read with half the focal length
+    spec = random_spec(7003)
+    soft = _up(render_scene(spec).image)
+    cfg = PipelineConfig()
+    cfg = dataclasses.replace(cfg, slope=dataclasses.replace(cfg.slope,
+                                                             focal_px=2.0 * spec.focal_px))
+    res = understand(soft, 'auto', cfg)
+    small, _, focal = to_working(soft, None, cfg.slope.focal_px, (0.5, 0.5))
+    assert focal == spec.focal_px
+    ref = understand(small, 'auto', dataclasses.replace(
+        cfg, slope=dataclasses.replace(cfg.slope, focal_px=focal)))
+    assert res.slope_rad is not None and res.slope_rad == ref.slope_rad
+    assert res.motion == motion_for_slope(spec.slope_rad)
