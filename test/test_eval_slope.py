@@ -6,6 +6,7 @@ import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -143,3 +144,19 @@ def test_eval_slope_command_prints_and_writes_the_scores(level_folder, tmp_path)
                              str(root), '--pipeline-config', str(tmp_path / 'q.yaml')],
                             capture_output=True, text=True, timeout=300)
     assert broken.returncode == 2 and 'q.yaml' in broken.stderr
+
+
+def test_a_baseline_scores_the_same_sized_generator_frames(tmp_path):
+    # the baseline renders generator frames by seed at its own default size; frames of
+    # another size must reach it as the same pixels: this checkout as its own baseline
+    # gives the same records
+    out = tmp_path / 'scores.json'
+    repo = Path(__file__).resolve().parents[1]
+    res = subprocess.run([sys.executable, '-m', 'bendpath_ros.cli.main', 'eval-slope',
+                          'gen:7002:2:320x240', '--baseline', str(repo), '--json', str(out)],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    entry = json.loads(out.read_text())['gen:7002:2:320x240']
+    assert entry['score']['frames'] == 2
+    assert entry['baseline'] == {k: v for k, v in entry['score'].items()
+                                 if k in entry['baseline']}

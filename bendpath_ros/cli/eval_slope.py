@@ -137,10 +137,10 @@ def run(args) -> int:
     print('| set | scored | motion right (\\|G\\| > 3) | flat kept flat | answered | '
           'confident false alarms | dangerous | median \\|error\\| 3-6 / 6-9 / >= 9 |')
     print('|---|---|---|---|---|---|---|---|')
-    # degraded copies are written to a temporary folder for this run (the baseline reads them)
-    sized = any(spec.startswith('gen:') and spec.count(':') == 3 for spec in args.sets)
+    # degraded copies, and generator frames of another size for a baseline, are written to
+    # a temporary folder for this run (the baseline reads them)
     with (tempfile.TemporaryDirectory(prefix='bendpath-degrade-')
-          if args.degrade or (sized and args.baseline) else contextlib.nullcontext()) as tmp:
+          if args.degrade or args.baseline else contextlib.nullcontext()) as tmp:
         return _score_sets(args, min_conf, tmp)
 
 
@@ -168,8 +168,8 @@ def _score_sets(args, min_conf: float, tmp: str | None) -> int:
             return 1
         if args.degrade:
             frames = degraded_frames(frames, args.degrade, Path(tmp) / _spec_dir(spec))
-        elif tmp is not None:           # generator frames of another size reach the baseline
-            frames = rendered_frames(frames, Path(tmp) / _spec_dir(spec))      # as files
+        elif args.baseline:             # generator frames of another size reach it as files
+            frames = rendered_frames(frames, Path(tmp) / _spec_dir(spec))
         records = evaluate_frames(frames, 'auto', args.jobs, config=args.pipeline_config)
         all_records += records
         s = score(records, min_conf)

@@ -279,27 +279,34 @@ def understand(image: np.ndarray, method: str = 'auto',
     shape = (int(img.shape[0]), int(img.shape[1]))
     t0 = time.perf_counter()
     scale = working_scale(img, getattr(cfg, 'working_size', None))
-    if scale != (1.0, 1.0):
-        img, exclude, focal = to_working(img, exclude, cfg.slope.focal_px, scale)
-        cfg = replace(cfg, slope=replace(cfg.slope, focal_px=focal))
-    scale_ms = (time.perf_counter() - t0) * 1e3
-    if exclude is None:
-        result = METHODS[name](img, cfg)
+    if scale == (1.0, 1.0):
+        result = _run_method(name, img, cfg, exclude)
     else:
-        run = METHODS[name]
-        result = run(img, cfg, exclude=exclude) if takes_exclude(run) else run(img, cfg)
-        path = np.isin(result.mask, PATH_LABELS) & exclude
-        if path.any():
-            mask = result.mask.copy()
-            mask[path] = Label.UNCLASSIFIED
-            result = replace(result, mask=mask)
-    if method == 'auto' and name != 'auto':
-        result = replace(result, details={**result.details, 'auto_fallback': name})
-    if scale != (1.0, 1.0):
+        small, small_exclude, focal = to_working(img, exclude, cfg.slope.focal_px, scale)
+        cfg = replace(cfg, slope=replace(cfg.slope, focal_px=focal))
+        scale_ms = (time.perf_counter() - t0) * 1e3
+        result = _run_method(name, small, cfg, small_exclude)
         t0 = time.perf_counter()
         result = to_camera(result, shape, scale)
         scale_ms += (time.perf_counter() - t0) * 1e3
         result = replace(result, timings_ms={'working_size': scale_ms, **result.timings_ms})
+    if method == 'auto' and name != 'auto':
+        result = replace(result, details={**result.details, 'auto_fallback': name})
+    return result
+
+
+def _run_method(name: str, img: np.ndarray, cfg: PipelineConfig,
+                exclude: np.ndarray | None) -> SceneUnderstanding:
+    """Run the registered method ``name``; clear the path labels of ``exclude`` pixels."""
+    run = METHODS[name]
+    if exclude is None:
+        return run(img, cfg)
+    result = run(img, cfg, exclude=exclude) if takes_exclude(run) else run(img, cfg)
+    path = np.isin(result.mask, PATH_LABELS) & exclude
+    if path.any():
+        mask = result.mask.copy()
+        mask[path] = Label.UNCLASSIFIED
+        result = replace(result, mask=mask)
     return result
 
 

@@ -16,8 +16,8 @@ mask (:mod:`bendpath_ros.evaluation.baselines`) of the same run beside it:
     Per split: dataset path IoU and strict IoU (ycor label 1 only).
 (b) **Camera variations** (:data:`VARIANTS`): a 4:3 centre crop, resizes to 640x480 and
     1280x720, a roll of +-5 degrees (image and truth rotated about the centre; pixels
-    rotated in from outside are ignored), the bottom 15 % (the hood) cut away and the
-    frame under-exposed (``dark``: 0.35 of the light plus noise, as
+    rotated in from outside are ignored), the bottom 15 % (the hood) cut away, the frame
+    under-exposed (``dark``: 0.35 of the light plus noise, as
     :mod:`bendpath_ros.evaluation.degrade` darkens the slope sets) and a soft camera
     (``soft 2x``: upsampled by 2, as ``degrade``'s ``soft``).  The
     method runs on the changed image; the truth and the method's mask of the *unmodified*
