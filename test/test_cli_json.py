@@ -69,6 +69,7 @@ def test_segment_json_carries_every_cue_verdict_and_the_slope_confidence():
     assert outline['kind'] == 'slope' and outline['source'] == entry['slope_source']
     assert math.isclose(outline['slope'], entry['slope']) and entry['motion'] == 'accelerate'
     assert entry['confidence'] == r.slope_confidence and 0.5 <= entry['confidence'] <= 1.0
+    assert entry['work_scale'] == [1.0, 1.0]                # a sharp 640x480 frame
     assert all(v['kind'] in ('slope', 'crest', 'level', 'none')
                for v in entry['verdicts'].values())
     # the mask's confidence is the calibrated probability read from the method's score

@@ -225,6 +225,7 @@ def test_weak_evidence_warns(rig):
         lambda lvl, m, v: m.startswith('evidence too weak'), 'weak evidence WARN')
     assert level == 1 and float(values['evidence']) < 0.3
     assert values['slope_source'] == 'none'
+    assert values['work_scale'] == '1'                   # a 320x240 frame: never halved
 
 
 def test_compressed_input_is_processed(rig):

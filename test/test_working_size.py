@@ -86,6 +86,8 @@ def test_a_soft_copy_of_a_scene_gets_the_motion_of_its_true_slope(seed):
     for s in res.surfaces:
         assert np.all(s.polygon >= -1e4) and np.all(s.polygon <= 1e4)
     assert res.details['work_scale'] == (0.5, 0.5)
+    from bendpath_ros.cli.segment import result_json
+    assert result_json(res)['work_scale'] == [0.5, 0.5]     # what segment --json reports
 
 
 def test_the_overlay_of_a_halved_frame_has_the_frames_size():

@@ -28,8 +28,10 @@ uphill ahead), the Table 3 motion of that single image and the stage that decide
 or empty where no path is seen; "mask_score" the method's own score it is read from),
 each surface's "confidence", for the path surfaces (kinds floor, bending, road) the
 measured probability that at least half of its polygon lies on the path (null for side
-and overhead surfaces; "score" the method's own), and "focal_px", the focal length used
-(null: uncalibrated).  Without --focal or
+and overhead surfaces; "score" the method's own), "work_scale", [sx, sy] the scale the
+frame was processed at ([0.5, 0.5] for a soft frame of 1280 px or more read at half its
+size, else [1, 1]), and "focal_px", the focal length used (null: uncalibrated).  Without
+--focal or
 --camera-info everything runs without camera intrinsics; with them the slope stages use
 the camera's focal length (a --camera-info fx is scaled to each image's width).
 Inputs sharing a stem (one image per folder, such as <id>/rgb.jpg) are named by their
@@ -115,7 +117,8 @@ def result_json(r) -> dict:
     ``verdicts`` what every cue said (:func:`verdicts_json`), ``mask_confidence`` the
     measured probability that the path mask is right
     (:func:`~bendpath_ros.core.mask_calibration.mask_probability`; ``confidence`` is the
-    slope's) and ``mask_score`` the method's own mask confidence it is read from.
+    slope's), ``mask_score`` the method's own mask confidence it is read from and
+    ``work_scale`` the scale the frame was processed at (:mod:`~bendpath_ros.core.working_size`).
     """
     from bendpath_ros.core.mask_calibration import mask_probability
     from bendpath_ros.core.pipeline import slope_source
@@ -127,6 +130,7 @@ def result_json(r) -> dict:
             'surfaces': [surface_json(s, r.method) for s in r.surfaces],
             'method': r.method, 'slope_source': slope_source(r),
             'verdicts': verdicts_json(r.slope_decision),
+            'work_scale': [float(v) for v in r.details.get('work_scale', (1.0, 1.0))],
             'timings_ms': {k: round(float(v), 3) for k, v in r.timings_ms.items()}}
 
 

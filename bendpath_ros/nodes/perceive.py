@@ -203,6 +203,7 @@ class _Stats:
         self.last_mask_confidence = math.nan  # core.mask_calibration of the last frame
         self.last_slope = math.nan
         self.last_slope_source = 'none'
+        self.last_work_scale = 1.0          # the scale the last frame was processed at
         self.last_method = 'none'           # the method the last frame ran
         self.last_problem = ''
         self.camera_info_received = self.camera_info_rejected = 0
@@ -562,6 +563,8 @@ class PerceiveNode(Node):
                                                                result.scene.confidence)
             self.stats.last_slope = result.slope_rad
             self.stats.last_slope_source = slope_source(result.scene)
+            self.stats.last_work_scale = float(
+                result.scene.details.get('work_scale', (1.0, 1.0))[0])
             self.stats.last_intrinsics, self.stats.last_focal = source, focal
         for topic, out in outputs.items():
             self._pubs[topic].publish(out)
@@ -607,6 +610,7 @@ class PerceiveNode(Node):
                 'frames_failed': str(s.errors),
                 'evidence': f'{s.last_confidence:.3f}', 'slope_rad': f'{s.last_slope:.4f}',
                 'slope_source': s.last_slope_source,
+                'work_scale': f'{s.last_work_scale:g}',
                 'mask_confidence': f'{s.last_mask_confidence:.3f}',
                 'method': self._params.configs['session'].method,
                 'frame_method': s.last_method,
