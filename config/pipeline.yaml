@@ -292,6 +292,8 @@ outline:
   seed_long_far: true
   # seed_agree for the weak level verdict of seed_level_reach [0.0, 10.0]
   seed_level_agree: 0.1
+  # a crest of the outline decides on a monochrome frame too (off: lightness alone does not tell where the path ends)
+  monochrome_crests: false
   # rows narrower than this are not used in the fit [1.0, 1000.0]
   min_width_px: 4.0
   # rows whose path heading (bend) exceeds this are not used in the fit [0.0, 1.5]

@@ -25,9 +25,10 @@ STEP[:, 40:] = 200                      # a vertical edge between two flat regio
 def test_each_degradation_does_what_its_name_says():
     rng_free = {name: degrade(STEP, name, 'k') for name in DEGRADATIONS}
     for name, out in rng_free.items():
-        shape = (120, 160, 3) if name == 'soft' else STEP.shape   # soft: twice the pixels
+        shape = {'soft': (120, 160, 3), 'grey': (60, 80)}.get(name, STEP.shape)
         assert out.shape == shape and out.dtype == np.uint8, name
         np.testing.assert_array_equal(out, degrade(STEP, name, 'k'))     # deterministic
+    assert (rng_free['grey'] == cv2.cvtColor(STEP, cv2.COLOR_BGR2GRAY)).all()  # luminance
     soft = rng_free['soft'][:, :, 0].astype(int)
     assert soft[60, 70] == 60 and soft[60, 90] == 200                  # flat beyond the edge
     assert 60 < soft[60, 79] < 200 and (soft == soft[60]).all()         # one pixel's ramp

@@ -201,6 +201,40 @@ def test_a_grey_frame_and_its_three_channel_copy_get_the_same_answer(seed):
     assert np.array_equal(a.mask, b.mask)
 
 
+def test_an_outline_crest_is_no_verdict_on_a_monochrome_frame_unless_allowed():
+    from bendpath_ros.core.path_outline import OutlineConfig, is_monochrome
+    from bendpath_ros.core.pipeline import _crest_allowed
+    rng = np.random.default_rng(0)
+    colour = rng.integers(0, 256, (32, 48, 3), dtype=np.uint8)
+    grey = colour[:, :, 1]
+    assert not is_monochrome(colour)
+    assert is_monochrome(grey) and is_monochrome(grey[:, :, None])
+    assert is_monochrome(np.dstack([grey, grey, grey]))            # grey published as bgr8
+    crest = v('outline', 'crest', -6.0, 'outline crest', support=200.0)
+    off = OutlineConfig()
+    dropped = _crest_allowed(crest, grey, off)
+    assert not dropped.speaks and dropped.cue == 'outline' and dropped.slope_rad is None
+    assert _crest_allowed(crest, colour, off) is crest              # colour: the crest stands
+    assert _crest_allowed(OUTLINE_UP, grey, off) is OUTLINE_UP      # profiles still speak
+    assert _crest_allowed(crest, grey, OutlineConfig(monochrome_crests=True)) is crest
+
+
+@pytest.mark.parametrize('seed', [7024, 7098, 7130])
+def test_a_level_path_seen_in_grey_gets_no_confident_brake(seed):
+    # known geometry: level generated paths (truth within 1 deg); a monochrome camera sees
+    # them by lightness alone, where the path / ground model loses the path before its end
+    # (read as a crest: a confident brake when crests were allowed)
+    import cv2
+
+    from bendpath_ros.core.synthetic import random_spec, render_scene
+    spec = random_spec(seed)
+    assert abs(math.degrees(spec.slope_rad)) <= 1.0
+    grey = cv2.cvtColor(render_scene(spec).image, cv2.COLOR_BGR2GRAY)
+    r = understand(grey, 'auto')
+    assert r.slope_decision.source != 'outline crest'
+    assert not (r.motion in ('brake', 'accelerate') and r.slope_confidence >= 0.7)
+
+
 def test_a_far_board_width_slope_is_no_verdict_unless_allowed():
     from bendpath_ros.core.pipeline import _board_slope_allowed
     board_level = v('board_width', 'level', 0.0, 'board width far', support=300.0)

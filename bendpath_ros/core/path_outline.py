@@ -184,6 +184,9 @@ class OutlineConfig:
                                 'rows (not by a short far part, short_far_rows)')
     seed_level_agree: float = param(0.1, 'seed_agree for the weak level verdict of '
                                     'seed_level_reach', 0.0, 10.0)
+    monochrome_crests: bool = param(False, 'a crest of the outline decides on a monochrome '
+                                   'frame too (off: lightness alone does not tell where the '
+                                   'path ends)')
     min_width_px: float = param(4.0, 'rows narrower than this are not used in the fit',
                                  1.0, 1000.0)
     max_heading_rad: float = param(0.6, 'rows whose path heading (bend) exceeds this are not '
@@ -287,6 +290,19 @@ class OutlineSlope:
     profile: WidthProfile | None = None
     reason: str = ''
     scale: float = 1.0      # track and profile rows / columns = image coordinates x scale
+
+
+def is_monochrome(image: np.ndarray) -> bool:
+    """Tell whether ``image`` has no colour: one channel, or three equal ones.
+
+    A monochrome camera, or one that publishes its grey image as bgr8 / rgb8.  Every
+    fourth row and column is compared (a 640x480 frame: 0.1 ms).
+    """
+    img = np.asarray(image)
+    if img.ndim == 2 or img.shape[2] == 1:
+        return True
+    s = img[::4, ::4, :3]
+    return bool(np.array_equal(s[..., 0], s[..., 1]) and np.array_equal(s[..., 1], s[..., 2]))
 
 
 def path_score(image: np.ndarray, near: EdgePlane, config: OutlineConfig | None = None

@@ -65,6 +65,7 @@ from bendpath_ros.core.path_outline import (
     OutlineConfig,
     OutlineSlope,
     far_section_polygon,
+    is_monochrome,
     outline_decides,
     outline_slope,
     seeded_outline,
@@ -609,6 +610,25 @@ def _board_slope_allowed(verdict: SlopeVerdict, scfg: SlopeConfig) -> SlopeVerdi
                    reason='a far board-width slope is not evidence (slope.board_width_slopes)')
 
 
+def _crest_allowed(verdict: SlopeVerdict, image: np.ndarray, ocfg: OutlineConfig
+                   ) -> SlopeVerdict:
+    """Return the outline's verdict, or no verdict in place of its crest on a grey frame.
+
+    A crest is the path ending while still wide: the path / ground model no longer finds
+    the path above some row.  On a monochrome frame (:func:`~bendpath_ros.core.path_outline.
+    is_monochrome`) that model has lightness alone, and a verge or a shadow of the path's
+    grey ends the path as well: on grey copies of the slope sets most confident crests were
+    wrong (docs/experiments.md, "Monochrome frames").  Unless
+    :attr:`~bendpath_ros.core.path_outline.OutlineConfig.monochrome_crests`, such a crest
+    is no verdict; profiles (the width along the rows) still speak.
+    """
+    if ocfg.monochrome_crests or verdict.kind != 'crest' or not is_monochrome(image):
+        return verdict
+    return replace(verdict, kind='none', slope_rad=None, source='none',
+                   reason='an outline crest on a monochrome frame is not evidence '
+                          '(outline.monochrome_crests)')
+
+
 def understand_bending(image: np.ndarray, config: PipelineConfig,
                        segments: np.ndarray | None = None,
                        exclude: np.ndarray | None = None) -> SceneUnderstanding:
@@ -847,7 +867,8 @@ def _bending_frame(image: np.ndarray, config: PipelineConfig,
         # front of the camera; only a kept one (path_outline.seeded_outline_kept) is used.
         outline = seeded_outline(image, van.vp2, cfg.outline, cfg.slope,
                                  exclude=exclude) or outline
-    verdicts['outline'] = outline_verdict(outline, cfg.outline, cfg.slope)
+    verdicts['outline'] = _crest_allowed(outline_verdict(outline, cfg.outline, cfg.slope),
+                                         image, cfg.outline)
     if planes and not outline_decides(outline, cfg.outline):
         # Texture gradient of the transverse boards (slope.board_width_slope); the far band
         # is re-detected at full resolution.

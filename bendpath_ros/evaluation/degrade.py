@@ -3,7 +3,8 @@
 Slope sets (:mod:`.slope_sets`) are rendered or recorded under good conditions; a robot's
 camera also gives frames blurred by a bumpy ride, compressed by its driver, noisy at dusk,
 too dark or too bright, or more pixels than its optics resolve (``soft``: the frame
-upsampled by 2, the only degradation that changes the size).  ``resave`` (JPEG at
+upsampled by 2, the only degradation that changes the size), and many robots' cameras are
+monochrome (``grey``: the luminance alone, one channel).  ``resave`` (JPEG at
 quality 95 once more) is the control: a change of the pixels no one would notice, which
 shows how much of a set's figures depends on the exact pixels of its files.
 :func:`degraded_frames` makes such copies of a slope set's frames, written as files, so
@@ -92,6 +93,11 @@ def _soft(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return cv2.resize(image, (2 * w, 2 * h), interpolation=cv2.INTER_LINEAR)
 
 
+def _grey(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Keep the luminance alone, one channel (H, W): a monochrome camera."""
+    return image if image.ndim == 2 else cv2.cvtColor(image[:, :, :3], cv2.COLOR_BGR2GRAY)
+
+
 def _rotate_zoom(image: np.ndarray, degrees: float, rotate: bool = True) -> np.ndarray:
     h, w = image.shape[:2]
     a = np.radians(abs(degrees))
@@ -103,10 +109,10 @@ def _rotate_zoom(image: np.ndarray, degrees: float, rotate: bool = True) -> np.n
 
 
 #: Name -> function ``(uint8 image, rng) -> uint8 image`` of the same shape (``soft``: twice
-#: the height and width).
+#: the height and width; ``grey``: one channel).
 DEGRADATIONS: dict[str, Callable[[np.ndarray, np.random.Generator], np.ndarray]] = {
     'blur': _motion_blur, 'noise': _noise, 'jpeg': _jpeg, 'dark': _dark, 'bright': _bright,
-    'roll': _rolled, 'zoom': _zoomed, 'resave': _resaved, 'soft': _soft,
+    'roll': _rolled, 'zoom': _zoomed, 'resave': _resaved, 'soft': _soft, 'grey': _grey,
 }
 
 
