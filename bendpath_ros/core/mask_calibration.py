@@ -58,10 +58,14 @@ def mask_probability(method: str, confidence: float, table: dict | None = None) 
     >>> math.isnan(mask_probability('no such method', 0.5))
     True
     """
-    table = (TABLE['methods'] if table is None else table).get(method)
-    if table is None or confidence is None or not math.isfinite(float(confidence)):
+    return _read_map((TABLE['methods'] if table is None else table).get(method), confidence)
+
+
+def _read_map(knots: dict | None, confidence: float | None) -> float:
+    """Read a fitted map (``confidence`` -> ``probability`` knots); NaN without one."""
+    if knots is None or confidence is None or not math.isfinite(float(confidence)):
         return float('nan')
-    return float(np.interp(float(confidence), table['confidence'], table['probability']))
+    return float(np.interp(float(confidence), knots['confidence'], knots['probability']))
 
 
 def surface_probability(method: str, kind: str, confidence: float,
@@ -87,7 +91,4 @@ def surface_probability(method: str, kind: str, confidence: float,
     True
     """
     maps = (TABLE.get('surfaces', {}) if table is None else table).get(method, {})
-    table = maps.get(kind)
-    if table is None or confidence is None or not math.isfinite(float(confidence)):
-        return float('nan')
-    return float(np.interp(float(confidence), table['confidence'], table['probability']))
+    return _read_map(maps.get(kind), confidence)

@@ -151,8 +151,8 @@ def rotate_segments(segments: np.ndarray, affine: np.ndarray, shape: tuple[int, 
     vectorised); what is left shorter than ``min_length`` (or nothing) is dropped.
     Returns ``(M, 4)`` float64, longest first (the order :func:`detect_segments` gives).
     """
-    seg = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
-    p1, p2 = affine_points(affine, seg[:, :2]), affine_points(affine, seg[:, 2:])
+    moved = affine_segments(affine, segments)
+    p1, p2 = moved[:, :2], moved[:, 2:]
     d = p2 - p1
     h, w = shape
     # p * t <= q for each of the four sides: -x <= 0, x <= W-1, -y <= 0, y <= H-1
